@@ -1,0 +1,293 @@
+"""The evaluator registry: from a study's ``dem.evaluator`` string to a callable.
+
+Specs:
+
+- ``"dem:shearer"`` - the DEM shearer scenario, ``dem.shearer.run_scenario(config)``,
+  imported lazily (a clear error when this version has no scenario yet);
+- ``"analytic:<name>"`` - analytic test functions with a known optimum per loading mode
+  (``bump``; ``flaky`` = bump that fails at random), for development, tests and CI;
+- ``"python:<module>:<attr>"`` - any importable factory ``attr(preset, overrides)`` that
+  returns an :class:`optimise.evaluator.Evaluator`.
+
+All evaluators follow :mod:`optimise.evaluator`: called with a list of design points (dicts
+with the design inputs, ``seed`` and ``attempt``), they return a list of output dicts.
+"""
+from __future__ import annotations
+
+import functools
+import importlib
+import json
+import math
+import os
+import time
+import uuid
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from optimise.evaluator import DesignPoint, EvaluationError, Evaluator, Outputs
+
+__all__ = [
+    "EvaluatorUnavailable",
+    "BumpEvaluator",
+    "FlakyEvaluator",
+    "ShearerEvaluator",
+    "ANALYTIC",
+    "make_evaluator",
+    "check_available",
+    "spec_problem",
+    "evaluator_version",
+    "is_analytic",
+]
+
+SHEARER_MISSING = "the shearer scenario is not available in this version"
+
+
+class EvaluatorUnavailable(ValueError):
+    """The evaluator a study names cannot be built here (e.g. no DEM shearer scenario)."""
+
+
+# --------------------------------------------------------------------------- analytic
+
+
+class BumpEvaluator:
+    """Analytic stand-in for the shearer scenario, with a known optimum per loading mode.
+
+    loading_rate [%] = base + amp * exp(-((Dg/Dy - c)/w_r)^2 / 2 - ((alpha - h)/w_a)^2 / 2)
+    axial_velocity [m/s] = v * (0.4 + 0.6 (alpha - 8)/22) * (1.2 - 0.5 Dg/Dy)
+
+    with per-mode (base, amp, c, h, v) in :attr:`MODES`, plus Gaussian noise of std
+    ``noise`` [%] and ``av_noise`` [m/s] drawn from the run's seed. Loading rate and axial
+    velocity trade off in the helical angle above the loading-rate optimum, so the Pareto
+    set is not a single point. Missing inputs take the defaults (helical_angle 15 deg,
+    loading_mode ejection). Overrides: ``noise``, ``av_noise``, ``sleep`` [s per run],
+    ``marker_dir`` (a file is written there per execution, for tests).
+    """
+
+    version = "analytic-bump-1"
+    MODES: dict[str, dict[str, float]] = {
+        "ejection": {"base": 20.0, "amp": 45.0, "c": 0.55, "h": 18.0, "v": 0.60},
+        "pushing": {"base": 15.0, "amp": 35.0, "c": 0.72, "h": 14.0, "v": 0.45},
+    }
+    WIDTH_RATIO = 0.18
+    WIDTH_ANGLE = 8.0
+    DEFAULTS = {"helical_angle": 15.0, "loading_mode": "ejection"}
+    OPTIONS = ("noise", "av_noise", "sleep", "marker_dir", "fail_rate")
+
+    def __init__(self, preset: str = "", overrides: dict[str, Any] | None = None) -> None:
+        overrides = dict(overrides or {})
+        unknown = sorted(set(overrides) - set(self.OPTIONS))
+        if unknown:
+            raise ValueError(f"dem.overrides: unknown option(s) {', '.join(unknown)} for the "
+                             f"analytic evaluator (allowed: {', '.join(self.OPTIONS)})")
+        self.preset = preset
+        self.noise = float(overrides.get("noise", 1.0))
+        self.av_noise = float(overrides.get("av_noise", 0.01))
+        self.sleep = float(overrides.get("sleep", 0.0))
+        self.marker_dir = overrides.get("marker_dir") or None
+        self.fail_rate = float(overrides.get("fail_rate", 0.0))
+
+    # -- the known truth
+    @classmethod
+    def truth(cls, barrel_ratio: float, helical_angle: float = 15.0,
+              loading_mode: str = "ejection") -> dict[str, float]:
+        """Noise-free outputs (loading_rate [%], axial_velocity [m/s])."""
+        try:
+            m = cls.MODES[loading_mode]
+        except KeyError:
+            raise EvaluationError(f"unknown loading_mode {loading_mode!r} "
+                                  f"(analytic evaluator knows {', '.join(cls.MODES)})") from None
+        z = (((barrel_ratio - m["c"]) / cls.WIDTH_RATIO) ** 2
+             + ((helical_angle - m["h"]) / cls.WIDTH_ANGLE) ** 2)
+        lr = m["base"] + m["amp"] * math.exp(-0.5 * z)
+        av = m["v"] * (0.4 + 0.6 * (helical_angle - 8.0) / 22.0) * (1.2 - 0.5 * barrel_ratio)
+        return {"loading_rate": lr, "axial_velocity": av}
+
+    @classmethod
+    def optimum(cls, loading_mode: str, helical_angle: float | None = None) -> dict[str, float]:
+        """The design of best loading rate (unconstrained, or at a fixed helical angle)."""
+        m = cls.MODES[loading_mode]
+        ha = m["h"] if helical_angle is None else helical_angle
+        return {"barrel_ratio": m["c"], "helical_angle": ha,
+                "loading_rate": cls.truth(m["c"], ha, loading_mode)["loading_rate"]}
+
+    # -- the evaluator protocol
+    def __call__(self, points: list[DesignPoint]) -> list[Outputs]:
+        return [self._one(p) for p in points]
+
+    def _one(self, point: DesignPoint) -> Outputs:
+        p = {**self.DEFAULTS, **point}
+        seed = int(p.get("seed", 0))
+        if self.sleep:
+            time.sleep(self.sleep)
+        self._check_failure(seed, int(p.get("attempt", 0)))
+        t = self.truth(float(p["barrel_ratio"]), float(p["helical_angle"]), str(p["loading_mode"]))
+        rng = np.random.default_rng([seed, 0xB0B])
+        lr = t["loading_rate"] + self.noise * rng.standard_normal()
+        av = t["axial_velocity"] + self.av_noise * rng.standard_normal()
+        out = {"loading_rate": float(lr), "axial_velocity": float(av),
+               "loading_rate_true": t["loading_rate"], "axial_velocity_true": t["axial_velocity"],
+               "evaluator": "analytic"}
+        if self.marker_dir:
+            d = Path(self.marker_dir)
+            d.mkdir(parents=True, exist_ok=True)
+            (d / f"{seed}-{uuid.uuid4().hex}.run").write_text(json.dumps(point, default=str))
+        return out
+
+    def _check_failure(self, seed: int, attempt: int) -> None:
+        if self.fail_rate > 0 and self.failure_draw(seed, attempt) < self.fail_rate:
+            raise EvaluationError(f"simulated failure (seed={seed}, attempt={attempt})")
+
+    @staticmethod
+    def failure_draw(seed: int, attempt: int) -> float:
+        """The uniform draw that decides whether attempt ``attempt`` of run ``seed`` fails."""
+        return float(np.random.default_rng([seed, attempt, 0xF1A]).random())
+
+
+class FlakyEvaluator(BumpEvaluator):
+    """:class:`BumpEvaluator` that fails at random: attempt k of the run of seed s fails
+    when ``failure_draw(s, k) < fail_rate`` (default 0.3) - random, yet reproducible."""
+
+    version = "analytic-flaky-1"
+
+    def __init__(self, preset: str = "", overrides: dict[str, Any] | None = None) -> None:
+        overrides = dict(overrides or {})
+        overrides.setdefault("fail_rate", 0.3)
+        super().__init__(preset, overrides)
+
+
+ANALYTIC: dict[str, type] = {"bump": BumpEvaluator, "flaky": FlakyEvaluator}
+
+
+# --------------------------------------------------------------------------- DEM
+
+
+def _code_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("drumopt")
+    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+class ShearerEvaluator:
+    """The DEM shearer scenario: one ``dem.shearer.run_scenario`` call per design point.
+
+    The scenario config of a run is ``{"preset": preset, **overrides, **design_point,
+    "seed": seed}``: design inputs (``barrel_ratio``, ``helical_angle``, ``loading_mode``,
+    fixed inputs) are passed as top-level keys. The returned summary must hold at least
+    the surrogate's outputs (``loading_rate`` [%], ``axial_velocity`` [m/s]).
+    """
+
+    def __init__(self, preset: str = "smoke", overrides: dict[str, Any] | None = None) -> None:
+        self.preset = preset
+        self.overrides = dict(overrides or {})
+        self._run: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+
+    @property
+    def version(self) -> str:
+        mod = _import_shearer()
+        return f"dem-shearer-{getattr(mod, '__version__', _code_version())}"
+
+    def scenario_config(self, point: DesignPoint) -> dict[str, Any]:
+        cfg = {"preset": self.preset, **self.overrides}
+        cfg.update({k: v for k, v in point.items() if k != "attempt"})
+        return cfg
+
+    def __call__(self, points: list[DesignPoint]) -> list[Outputs]:
+        if self._run is None:
+            self._run = _import_shearer().run_scenario
+        out = []
+        for p in points:
+            summary = self._run(self.scenario_config(p))
+            if not isinstance(summary, dict):
+                raise EvaluationError(f"run_scenario returned {type(summary).__name__}, not a dict")
+            out.append(summary)
+        return out
+
+
+def _import_shearer() -> Any:
+    try:
+        mod = importlib.import_module("dem.shearer")
+    except ImportError as exc:
+        if getattr(exc, "name", None) not in ("dem.shearer", "dem"):
+            raise
+        raise EvaluatorUnavailable(
+            f"{SHEARER_MISSING} (dem.shearer is missing); use an analytic evaluator, "
+            f'e.g. dem.evaluator = "analytic:bump", until it exists') from None
+    if not callable(getattr(mod, "run_scenario", None)):
+        raise EvaluatorUnavailable(f"{SHEARER_MISSING} (dem.shearer has no run_scenario)")
+    return mod
+
+
+# --------------------------------------------------------------------------- registry
+
+
+def spec_problem(spec: str) -> str | None:
+    """Why ``spec`` is not a well-formed evaluator spec (None when it is)."""
+    kind, _, rest = spec.partition(":")
+    if kind == "dem":
+        return None if rest == "shearer" else 'the DEM evaluator is "dem:shearer"'
+    if kind == "analytic":
+        return None if rest in ANALYTIC else (
+            f"unknown analytic evaluator {rest!r} (have: {', '.join(ANALYTIC)})")
+    if kind == "python":
+        mod, _, attr = rest.partition(":")
+        return None if mod and attr else 'must be "python:<module>:<attr>"'
+    return 'must be "dem:shearer", "analytic:<name>" or "python:<module>:<attr>"'
+
+
+def is_analytic(spec: str) -> bool:
+    return spec.startswith("analytic:")
+
+
+def _factory(spec: str) -> Callable[..., Evaluator]:
+    problem = spec_problem(spec)
+    if problem:
+        raise ValueError(f"dem.evaluator: {problem} (got {spec!r})")
+    kind, _, rest = spec.partition(":")
+    if kind == "dem":
+        return ShearerEvaluator
+    if kind == "analytic":
+        return ANALYTIC[rest]
+    mod, _, attr = rest.partition(":")
+    try:
+        return getattr(importlib.import_module(mod), attr)
+    except (ImportError, AttributeError) as exc:
+        raise EvaluatorUnavailable(f"dem.evaluator: cannot import {mod}:{attr} ({exc})") from None
+
+
+def make_evaluator(spec: str, preset: str = "smoke",
+                   overrides: dict[str, Any] | None = None) -> Evaluator:
+    """Build the evaluator named by ``spec`` (see module docstring)."""
+    return _factory(spec)(preset, dict(overrides or {}))
+
+
+@functools.lru_cache(maxsize=8)
+def _cached(spec: str, preset: str, overrides_json: str) -> Evaluator:
+    return make_evaluator(spec, preset, json.loads(overrides_json))
+
+
+def cached_evaluator(spec: str, preset: str, overrides: dict[str, Any]) -> Evaluator:
+    """One evaluator per (spec, preset, overrides) per process (used inside workers)."""
+    return _cached(spec, preset, json.dumps(overrides, sort_keys=True))
+
+
+def check_available(spec: str, preset: str = "smoke",
+                    overrides: dict[str, Any] | None = None) -> Evaluator:
+    """Build the evaluator now, so a missing scenario stops a study before any run."""
+    ev = make_evaluator(spec, preset, overrides)
+    evaluator_version(ev)  # the DEM evaluator imports its scenario here
+    return ev
+
+
+def evaluator_version(ev: Any) -> str:
+    """The evaluator's code version (enters every run's cache key)."""
+    return str(getattr(ev, "version", type(ev).__qualname__))
+
+
+def environment_threads() -> dict[str, str]:
+    """The thread-count variables a worker sets (for the manifest)."""
+    return {k: os.environ[k] for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS") if k in os.environ}
