@@ -71,8 +71,8 @@ def read_stl(path: PathLike, *, weld_tol: float = 0.0) -> tuple[np.ndarray, np.n
 
     Format detection: a file whose size is exactly ``84 + 50·m`` (m = the uint32 at
     byte 80) is binary, even if its header starts with ``solid`` (unless the whole file
-    is ASCII text ending in ``endsolid``); otherwise a file starting with ``solid`` is
-    parsed as ASCII; anything else is a damaged binary file.
+    is ASCII text ending in ``endsolid``); otherwise a file starting with ``solid``
+    whose body is ASCII text is parsed as ASCII; anything else is a damaged binary file.
 
     Parameters
     ----------
@@ -103,10 +103,12 @@ def read_stl(path: PathLike, *, weld_tol: float = 0.0) -> tuple[np.ndarray, np.n
         m, expected = -1, -1
     is_solid = data[:1024].lstrip().lower().startswith(b"solid")
 
-    looks_ascii = is_solid and data.isascii() and b"endsolid" in data[-1024:].lower()
+    # text after the first line is plain ASCII (a binary body almost never is)
+    ascii_body = is_solid and data[data.find(b"\n") + 1 :].isascii()
+    looks_ascii = ascii_body and b"endsolid" in data[-1024:].lower()
     if size == expected and not looks_ascii:
         corners = _parse_binary(data, m, path)
-    elif is_solid:
+    elif ascii_body:
         corners = _parse_ascii(data, path)
     elif size < 84:
         raise ValueError(
@@ -167,8 +169,7 @@ def _parse_ascii(data: bytes, path: Path) -> np.ndarray:
             snippet = data[pos : pos + 60].split(b"\n")[0].decode("ascii", "replace")
             raise ValueError(
                 f"STL file {path}: ASCII triangle {i} is malformed or incomplete "
-                f"(file truncated?) near byte {pos}: {snippet!r}; binary size check also "
-                f"failed, so this is not a binary STL"
+                f"(file truncated?) near byte {pos}: {snippet!r}"
             )
         rows.append(mt.groups())
     if not rows:

@@ -53,6 +53,9 @@ def test_binary_stl_with_solid_header(tmp_path):
     v2, t2 = read_stl(f)
     assert v2.shape == (8, 3) and t2.shape == (12, 3)
     _same_mesh(v, t, v2, t2)
+    f.write_bytes(f.read_bytes()[:-7])
+    with pytest.raises(ValueError, match=r"solid_header\.stl: truncated binary STL.*triangle 11"):
+        read_stl(f)
 
 
 def test_ascii_stl_variants(tmp_path):
