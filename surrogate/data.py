@@ -145,7 +145,7 @@ def check_bounds(
 def category_codes(df: pd.DataFrame, name: str, levels: Sequence) -> np.ndarray:
     """Integer codes of the categorical column ``name``; unknown levels raise."""
     col = df[name]
-    codes = pd.Categorical(col, categories=list(levels)).codes
+    codes = pd.Index(list(levels)).get_indexer(col)
     bad = codes < 0
     if bad.any():
         values = list(pd.unique(col[bad]))[:3]
