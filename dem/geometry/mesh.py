@@ -121,9 +121,8 @@ def weld_vertices(
     if n == 0:
         return v.copy(), t.copy(), np.zeros(0, dtype=np.int64)
     if rel_tol == 0.0:
-        _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-        inverse = inverse.reshape(-1)
-        group_first = first  # first input index of each (sorted) group
+        first, inverse = _unique_rows(v)  # first input index of each group, group of each row
+        group_first = first
     else:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
@@ -133,9 +132,7 @@ def weld_vertices(
         tol = rel_tol * diag
         pairs = cKDTree(v).query_pairs(tol, output_type="ndarray") if tol > 0 else None
         if pairs is None or len(pairs) == 0:
-            _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-            inverse = inverse.reshape(-1)
-            group_first = first
+            group_first, inverse = _unique_rows(v)
         else:
             g = coo_matrix(
                 (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
@@ -151,6 +148,16 @@ def weld_vertices(
     vertex_map = np.ascontiguousarray(rank[inverse], dtype=np.int64)
     welded = np.ascontiguousarray(v[group_first[order]])
     return welded, np.ascontiguousarray(vertex_map[t]), vertex_map
+
+
+def _unique_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each distinct row, group id of each row) for an (n, 3) float64 array.
+
+    Rows are compared bit-wise (callers normalise -0.0 to 0.0; NaN is rejected earlier).
+    """
+    rows = np.ascontiguousarray(v).view(np.dtype((np.void, v.dtype.itemsize * v.shape[1])))
+    _, first, inverse = np.unique(rows.ravel(), return_index=True, return_inverse=True)
+    return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)
 
 
 # --------------------------------------------------------------------------- geometry
