@@ -144,7 +144,7 @@ class ConfirmationLoop:
         self._fit = fit
         self._recommend = recommend
         self.groups = [_Group(i, dict(g)) for i, g in enumerate(groups)]
-        self.iteration = 0
+        self.iteration = 1  # confirmation rounds count from 1 (0 = design of experiments)
         self.model: Any = None
         self.history: list[dict[str, Any]] = []
         self.confirmations: list[Confirmation] = []
@@ -180,7 +180,7 @@ class ConfirmationLoop:
                 continue
             g.pending = cands
         active = [g for g in self.groups if g.status == ACTIVE]
-        if active and self.iteration >= self.settings.max_iterations:
+        if active and self.iteration > self.settings.max_iterations:
             self._stop(active, MAX_ITER)
             return []
         left = self.settings.budget - used

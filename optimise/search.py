@@ -133,11 +133,13 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
               incumbent: float | None = None, constraints: Sequence[Bound] = (),
               n_trials: int = 200, n_startup: int | None = None, top_k: int = 1,
               min_distance: float = 0.05, seed: int = 0, storage: Any = None,
-              study_name: str | None = None, polish: bool = True) -> list[Candidate]:
+              study_name: str | None = None, polish: bool = True,
+              batch: int = 8) -> list[Candidate]:
     """The ``top_k`` best designs of one group by the acquisition, best first.
 
     ``n_trials`` optuna trials in all: ``n_startup`` (default: a third, at least 16)
-    Sobol points, then TPE; then up to 3 polished points. Candidates are at least
+    Sobol points, then TPE asked ``batch`` trials at a time (one vectorised prediction per
+    batch); then up to 2 polished points. Candidates are at least
     ``min_distance`` apart (max norm, as a fraction of each input's range). Infeasible
     designs are returned only when no trial is feasible (``feasible=False``).
     """
@@ -152,7 +154,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         sampler = optuna.samplers.TPESampler(
-            seed=seed, multivariate=True, n_startup_trials=0,
+            seed=seed, multivariate=True, n_startup_trials=0, constant_liar=True,
             constraints_func=(lambda t: t.user_attrs["constraints"]) if constraints else None)
     name = study_name or f"recommend-{group_label(group)}"
     if storage is not None:
@@ -197,10 +199,12 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
             trials.append(study.ask(dists))
         x0 = np.array([[t.params[k] for k in names] for t in trials])
         _tell(trials, x0, "sobol")
-    # 2. TPE, one trial at a time
-    for _ in range(n_trials - n_startup):
-        trial = study.ask(dists)
-        _tell([trial], np.array([[trial.params[k] for k in names]]), "tpe")
+    # 2. TPE, in batches of ``batch`` trials (constant liar) predicted at once
+    left = n_trials - n_startup
+    while left > 0:
+        trials = [study.ask(dists) for _ in range(min(batch, left))]
+        left -= len(trials)
+        _tell(trials, np.array([[t.params[k] for k in names] for t in trials]), "tpe")
 
     # 3. polish the best few (in the unit cube, penalising constraint violation); value
     #    and forward-difference gradient come from one batched prediction
@@ -302,15 +306,18 @@ def pareto_front(model: Predictor, continuous: Mapping[str, tuple[float, float]]
     dists = {k: optuna.distributions.FloatDistribution(float(a), float(b))
              for k, (a, b) in continuous.items()}
     rows: dict[int, dict[str, float]] = {}
-    for _ in range(n_trials):
-        trial = study.ask(dists)
-        x = np.array([[trial.params[k] for k in names]])
+    left = n_trials
+    while left > 0:  # one generation at a time, predicted at once
+        trials = [study.ask(dists) for _ in range(min(population, left))]
+        left -= len(trials)
+        x = np.array([[t.params[k] for k in names] for t in trials])
         pred = predict_points(model, names, group, x)
-        if constraints:
-            trial.set_user_attr("constraints",
-                                [float(c) for c in constraint_values(pred, constraints)[0]])
-        rows[trial.number] = _pred_dict(pred, 0)
-        study.tell(trial, [float(pred[f"{o}_mean"].iloc[0]) for o in objectives])
+        cv = constraint_values(pred, constraints)
+        for i, trial in enumerate(trials):
+            if constraints:
+                trial.set_user_attr("constraints", [float(c) for c in cv[i]])
+            rows[trial.number] = _pred_dict(pred, i)
+            study.tell(trial, [float(pred[f"{o}_mean"].iloc[i]) for o in objectives])
     best = study.best_trials
     if constraints:
         best = [t for t in best if all(c <= 0 for c in t.user_attrs["constraints"])]

@@ -1,0 +1,307 @@
+"""Plots (PNG) and ``report.md`` of a study results directory.
+
+Plots use matplotlib's object API (no pyplot state, no backend switch):
+
+- ``plots/slice_<input>.png`` - each surrogate output against one continuous input, per
+  group (loading mode), other inputs at that group's recommendation: mean and 95 % band
+  of the surrogate, the DEM runs (design of experiments, confirmations) and the confirmed
+  recommendation;
+- ``plots/pareto.png`` - the Pareto set of the two Pareto objectives per group, with runs;
+- ``plots/convergence.png`` - the recommendation and its predicted / confirmed objective
+  over the confirmation rounds.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from studies.config import StudyConfig, load_config
+
+__all__ = ["write_plots", "write_report", "regenerate", "markdown_table"]
+
+Z95 = 1.959963984540054
+COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+
+
+def _group_rows(df: pd.DataFrame, label: str) -> pd.DataFrame:
+    if df is None or not len(df) or "group" not in df:
+        return pd.DataFrame()
+    return df[df["group"] == label]
+
+
+def _rec_design(cfg: StudyConfig, recs: pd.DataFrame, label: str) -> dict[str, float]:
+    mid = {k: (lo + hi) / 2 for k, (lo, hi) in cfg.design.continuous.items()}
+    r = _group_rows(recs, label)
+    if len(r):
+        for k in mid:
+            if k in r and pd.notna(r[k].iloc[0]):
+                mid[k] = float(r[k].iloc[0])
+    return mid
+
+
+def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
+                recs: pd.DataFrame, hist: pd.DataFrame, pareto: pd.DataFrame) -> list[Path]:
+    """Write every plot of the study; returns the paths written."""
+    from optimise.search import group_label
+
+    pdir = Path(out) / "plots"
+    pdir.mkdir(parents=True, exist_ok=True)
+    written = []
+    ok = runs[runs["status"] == "ok"] if len(runs) else runs
+    groups = cfg.design.groups
+    outputs = list(cfg.surrogate.outputs)
+
+    # slices
+    for x in cfg.design.continuous:
+        lo, hi = cfg.design.continuous[x]
+        fig = Figure(figsize=(7.0, 2.8 * len(outputs)), layout="constrained")
+        axes = fig.subplots(len(outputs), 1, squeeze=False)[:, 0]
+        grid = np.linspace(lo, hi, 121)
+        for gi, group in enumerate(groups):
+            label = group_label(group)
+            colour = COLOURS[gi % len(COLOURS)]
+            at = _rec_design(cfg, recs, label)
+            df = pd.DataFrame({**{k: v for k, v in at.items() if k != x}, x: grid, **group})
+            pred = model.predict(df[list(cfg.design.continuous) + list(cfg.design.categorical)]) \
+                if model is not None else None
+            g_runs = _group_rows(ok, label)
+            rec = _group_rows(recs, label)
+            for ax, o in zip(axes, outputs):
+                if pred is not None:
+                    m, s = pred[f"{o}_mean"].to_numpy(), pred[f"{o}_std"].to_numpy()
+                    ax.plot(grid, m, color=colour, label=f"{label}: surrogate")
+                    ax.fill_between(grid, m - Z95 * s, m + Z95 * s, color=colour, alpha=0.2,
+                                    lw=0, label=f"{label}: 95 % band")
+                if len(g_runs):
+                    doe = g_runs[g_runs["stage"] == "doe"]
+                    conf = g_runs[g_runs["stage"] == "confirm"]
+                    ax.plot(doe[x], doe[o], "o", ms=4, color=colour, mfc="none",
+                            label=f"{label}: DEM (design)")
+                    ax.plot(conf[x], conf[o], "^", ms=5, color=colour,
+                            label=f"{label}: DEM (confirmation)")
+                if len(rec) and pd.notna(rec[x].iloc[0]):
+                    cm = rec.get(f"{o}_confirmed_mean", pd.Series([np.nan])).iloc[0]
+                    cs = rec.get(f"{o}_confirmed_std", pd.Series([np.nan])).iloc[0]
+                    if pd.notna(cm):
+                        ax.errorbar([rec[x].iloc[0]], [cm], yerr=[0 if pd.isna(cs) else cs],
+                                    fmt="*", ms=12, color=colour, mec="k",
+                                    label=f"{label}: recommendation (confirmed)")
+                ax.set_ylabel(o)
+        axes[-1].set_xlabel(x)
+        others = [k for k in cfg.design.continuous if k != x]
+        note = f" (other inputs at each group's recommendation: {', '.join(others)})" if others else ""
+        axes[0].set_title(f"{cfg.study.name}: outputs vs {x}{note}", fontsize=9)
+        axes[0].legend(fontsize=7, ncol=2)
+        path = pdir / f"slice_{x}.png"
+        fig.savefig(path, dpi=110)
+        written.append(path)
+
+    # Pareto set
+    if pareto is not None and len(pareto):
+        o1, o2 = cfg.optimise.pareto.objectives[:2]
+        fig = Figure(figsize=(6.5, 4.5), layout="constrained")
+        ax = fig.subplots()
+        for gi, group in enumerate(groups):
+            label = group_label(group)
+            colour = COLOURS[gi % len(COLOURS)]
+            p = _group_rows(pareto, label).sort_values(f"{o1}_mean")
+            ax.plot(p[f"{o1}_mean"], p[f"{o2}_mean"], "-o", ms=3, color=colour,
+                    label=f"{label}: Pareto set (surrogate)")
+            g_runs = _group_rows(ok, label)
+            if len(g_runs):
+                ax.plot(g_runs[o1], g_runs[o2], ".", color=colour, alpha=0.4,
+                        label=f"{label}: DEM runs")
+        ax.set_xlabel(f"{o1} (predicted mean)")
+        ax.set_ylabel(f"{o2} (predicted mean)")
+        ax.set_title(f"{cfg.study.name}: Pareto set", fontsize=9)
+        ax.legend(fontsize=7)
+        path = pdir / "pareto.png"
+        fig.savefig(path, dpi=110)
+        written.append(path)
+
+    # convergence
+    if hist is not None and len(hist):
+        h = hist[hist["rank"] == 0]
+        fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        for gi, group in enumerate(groups):
+            label = group_label(group)
+            colour = COLOURS[gi % len(COLOURS)]
+            g = h[h["group"] == label]
+            for k, ls in zip(cfg.design.continuous, ["-", "--", ":", "-."]):
+                lo, hi = cfg.design.continuous[k]
+                ax1.plot(g["iteration"], (g[k] - lo) / (hi - lo), ls, marker="o", color=colour,
+                         label=f"{label}: {k}")
+            ax2.errorbar(g["iteration"] - 0.05, g["predicted_mean"], yerr=Z95 * g["predicted_std"],
+                         fmt="o", color=colour, mfc="none", capsize=3, label=f"{label}: predicted")
+            if "confirmed_mean" in g:
+                ax2.errorbar(g["iteration"] + 0.05, g["confirmed_mean"],
+                             yerr=g["confirmed_std"].fillna(0), fmt="s", color=colour, capsize=3,
+                             label=f"{label}: confirmed (DEM)")
+        ax1.set_ylabel("recommended design\n(fraction of range)")
+        ax1.set_ylim(-0.05, 1.05)
+        ax1.legend(fontsize=7, ncol=2)
+        ax2.set_ylabel(cfg.optimise.objective)
+        ax2.set_xlabel("confirmation round")
+        ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax2.legend(fontsize=7, ncol=2)
+        ax1.set_title(f"{cfg.study.name}: convergence of the recommendation", fontsize=9)
+        path = pdir / "convergence.png"
+        fig.savefig(path, dpi=110)
+        written.append(path)
+
+    # parity of the surrogate's cross-validation, if it offers one
+    if model is not None and hasattr(model, "plot_parity"):
+        try:
+            fig = model.plot_parity()
+            path = pdir / "parity.png"
+            fig.savefig(path, dpi=110)
+            written.append(path)
+        except Exception:  # the surrogate's own plot is optional here
+            pass
+    return written
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (float, np.floating)):
+        if math.isnan(v):
+            return "–"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown_table(df: pd.DataFrame, columns: list[str] | None = None) -> str:
+    """A GitHub-flavoured markdown table (no extra dependency)."""
+    if df is None or not len(df):
+        return "_(none)_\n"
+    cols = [c for c in (columns or list(df.columns)) if c in df.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for _, row in df[cols].iterrows():
+        lines.append("| " + " | ".join(_fmt(row[c]) for c in cols) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
+                 recs: pd.DataFrame, hist: pd.DataFrame, pareto: pd.DataFrame,
+                 status: dict[str, str], manifest: dict[str, Any] | None = None) -> Path:
+    """Write ``report.md`` tying the tables and plots together."""
+    out = Path(out)
+    o = cfg.optimise.objective
+    n = len(runs)
+    n_ok = int((runs["status"] == "ok").sum()) if n else 0
+    n_doe = int((runs["stage"] == "doe").sum()) if n else 0
+    lines = [f"# Study `{cfg.study.name}`", ""]
+    if cfg.study.description:
+        lines += [cfg.study.description, ""]
+    if cfg.dem.evaluator.startswith("analytic:"):
+        lines += [f"> **Analytic evaluator** (`{cfg.dem.evaluator}`): these numbers come from a "
+                  "test function with a known optimum, not from the DEM.", ""]
+    cont = ", ".join(f"{k} ∈ [{lo:g}, {hi:g}]" for k, (lo, hi) in cfg.design.continuous.items())
+    cat = ", ".join(f"{k} ∈ {v}" for k, v in cfg.design.categorical.items()) or "none"
+    fixed = ", ".join(f"{k} = {v}" for k, v in cfg.design.fixed.items()) or "none"
+    lines += [
+        "## Set-up", "",
+        f"- evaluator `{cfg.dem.evaluator}`, preset `{cfg.dem.preset}`, "
+        f"overrides {json.dumps(cfg.dem.overrides) if cfg.dem.overrides else 'none'}",
+        f"- design: {cont}; categorical: {cat}; fixed: {fixed}",
+        f"- design of experiments: {cfg.doe.method}, {cfg.doe_points_per_group} points per group "
+        f"× {len(cfg.design.groups)} groups × {cfg.doe.replicates} replicate(s) = {cfg.doe_runs} runs",
+        f"- objective: {cfg.optimise.direction} `{o}` (acquisition `{cfg.optimise.acquisition}`), "
+        f"confirmation with {cfg.optimise.replicates} replicate(s); stable when the "
+        f"recommendation moves < {cfg.optimise.tolerance:g} of each range and the confirmation "
+        f"lies in the {100 * cfg.optimise.confidence:g} % predicted interval",
+        f"- budget {cfg.optimise.budget} DEM runs, at most {cfg.optimise.max_iterations} rounds",
+    ]
+    if cfg.optimise.constraints:
+        cons = "; ".join(f"{c.output} ∈ [{'' if c.min is None else c.min}, "
+                         f"{'' if c.max is None else c.max}]" for c in cfg.optimise.constraints)
+        lines.append(f"- constraints (predicted means): {cons}")
+    lines += ["", "## Outcome", "",
+              f"DEM runs: {n} ({n_doe} design of experiments, {n - n_doe} confirmations); "
+              f"{n - n_ok} failed. See `runs.csv`.", ""]
+    for label, st in status.items():
+        lines.append(f"- **{label}**: {st}")
+    lines += ["", "### Recommendations (`recommendations.csv`)", "",
+              f"Predicted = the surrogate that proposed the design (mean ± latent std); "
+              f"interval = {100 * cfg.optimise.confidence:g} % interval for the mean of the "
+              f"confirmation runs; confirmed = DEM mean ± std over the replicates.", ""]
+    cols = ["group", "status", *cfg.design.continuous, "iteration", "predicted_mean",
+            "predicted_std", "interval_lo", "interval_hi", "confirmed_mean", "confirmed_std",
+            "confirmed_n", "agreement"]
+    lines.append(markdown_table(recs, cols))
+    other = [x for x in cfg.surrogate.outputs if x != o]
+    if other and len(recs):
+        ocols = ["group"] + [f"{x}_{s}" for x in other for s in
+                             ("predicted_mean", "predicted_std", "confirmed_mean", "confirmed_std")]
+        lines += ["Other outputs at the recommendation:", "", markdown_table(recs, ocols)]
+    lines += ["### Surrogate (`surrogate/`)", ""]
+    val = getattr(model, "validation", None) if model is not None else None
+    if isinstance(val, pd.DataFrame) and len(val):
+        lines += ["Leave-one-design-out validation of the final model:", "",
+                  markdown_table(val.reset_index())]
+    lines += ["![slices](plots/slice_" + next(iter(cfg.design.continuous)) + ".png)", ""]
+    for x in list(cfg.design.continuous)[1:]:
+        lines += [f"![slice {x}](plots/slice_{x}.png)", ""]
+    lines += ["### Convergence (`iterations.csv`, `confirmations.csv`)", "",
+              "![convergence](plots/convergence.png)", ""]
+    h = hist[hist["rank"] == 0] if hist is not None and len(hist) else pd.DataFrame()
+    hcols = ["iteration", "group", *cfg.design.continuous, "predicted_mean", "predicted_std",
+             "moved", "confirmed_mean", "confirmed_std", "agree", "status"]
+    lines.append(markdown_table(h, hcols))
+    if pareto is not None and len(pareto):
+        p1, p2 = cfg.optimise.pareto.objectives[:2]
+        lines += ["### Pareto set (`pareto.csv`)", "",
+                  f"{p1} vs {p2}, predicted means, per group ({len(pareto)} designs); "
+                  "not confirmed by DEM runs.", "", "![pareto](plots/pareto.png)", ""]
+    lines += ["## Reproduce", "", "```", f"drumopt study run {out}/study.toml --out {out}",
+              "```", "", "Runs are cached by the hash of their resolved config and the code "
+              "version, so rerunning into the same directory runs nothing new; "
+              "`drumopt study resume` continues an interrupted study."]
+    if manifest:
+        lines += ["", "## Manifest", "",
+                  f"- config hash `{manifest.get('config_hash', '')[:16]}`, results hash "
+                  f"`{manifest.get('results_hash', '')[:16]}`",
+                  f"- seeds: {json.dumps({k: v for k, v in manifest.get('seeds', {}).items() if k != 'runs'})}",
+                  f"- versions: {', '.join(f'{k} {v}' for k, v in manifest.get('versions', {}).items())}",
+                  f"- host: {manifest.get('host', {}).get('name')} "
+                  f"({manifest.get('host', {}).get('cpus')} CPUs), "
+                  f"git {manifest.get('git', {}).get('commit', 'unknown')[:12]}"
+                  f"{' (dirty)' if manifest.get('git', {}).get('dirty') else ''}"]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path)
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return pd.DataFrame()
+
+
+def regenerate(out: str | Path) -> Path:
+    """Rebuild the plots and ``report.md`` of a results directory from its files."""
+    from studies.runner import SURROGATE_DIR, load_surrogate, read_state
+
+    out = Path(out)
+    cfg = load_config(out / "study.toml")
+    runs = _read_csv(out / "runs.csv")
+    if not len(runs):
+        raise FileNotFoundError(f"{out}: no runs.csv with runs yet")
+    recs = _read_csv(out / "recommendations.csv")
+    hist = _read_csv(out / "iterations.csv")
+    pareto = _read_csv(out / "pareto.csv")
+    model = load_surrogate(out / SURROGATE_DIR) if (out / SURROGATE_DIR).exists() else None
+    manifest = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else None
+    status = read_state(out).get("groups", {})
+    write_plots(out, cfg, runs, model, recs, hist, pareto)
+    return write_report(out, cfg, runs, model, recs, hist, pareto, status, manifest)

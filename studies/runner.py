@@ -1,0 +1,722 @@
+"""The study runner: config -> DEM runs -> surrogate -> search -> confirmations -> results.
+
+:func:`run_study` does everything ``drumopt study run`` does. The results directory::
+
+    study.toml              the study file, verbatim
+    config.resolved.json    every value, defaults filled in
+    run.json                where and how it ran (results/cache dirs, jobs, scheduler)
+    state.json              progress (read by ``drumopt study status``)
+    manifest.json           config hash, seeds, versions, host, counts
+    runs.csv                every DEM run: inputs, seed, status, attempts, wall time, metrics
+    surrogate/              the final fitted surrogate (GPSurrogate.save)
+    recommendations.csv     per group: design, predicted mean ± std, confirmed mean ± std, agreement
+    confirmations.csv       every confirmed candidate of every iteration
+    iterations.csv          the recommendation per group and iteration (convergence)
+    pareto.csv              the Pareto set per group (when enabled)
+    optuna.journal          the optuna studies (unless optimise.storage names another)
+    plots/*.png, report.md
+    cache/                  one JSON per DEM run, keyed by the hash of its resolved config
+
+Runs are content-addressed: a run whose key is in the cache is loaded, not run, so an
+interrupted study resumes where it stopped and a repeated one runs nothing. Every run's seed
+is derived from the study seed, and the searches are seeded, so the same config gives the
+same runs in the same order with the same numbers.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import socket
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from optimise.confirm import ConfirmationLoop, LoopSettings, Request
+from optimise.search import Bound, Candidate, group_label, pareto_front, recommend
+from optimise.storage import open_storage
+from studies import report as _report
+from studies.cache import RunCache, atomic_write_text, code_version, run_key
+from studies.config import StudyConfig, canonical_json, load_config
+from studies.doe import derive_seed, design_points, run_seed, STAGES
+from studies.evaluators import check_available, evaluator_version, is_analytic
+from studies.executors import Executor, Outcome, Task, make_executor
+
+__all__ = ["RunSpec", "StudyRunner", "run_study", "resume_study", "read_state",
+           "SurrogateFactory", "default_surrogate_factory", "RUN_COLUMNS", "StudyMismatch"]
+
+SurrogateFactory = Callable[[StudyConfig], Any]
+RUN_COLUMNS = ["run", "stage", "iteration", "group", "point", "replicate"]
+SURROGATE_DIR = "surrogate"
+
+
+class StudyMismatch(ValueError):
+    """The results directory holds a different study."""
+
+
+def default_surrogate_factory(cfg: StudyConfig) -> Any:
+    """An unfitted ``GPSurrogate`` configured from the study."""
+    try:
+        from surrogate import GPSurrogate
+    except ImportError as exc:  # pragma: no cover - depends on the checkout
+        raise RuntimeError(f"the surrogate package is not available ({exc})") from None
+    return GPSurrogate(inputs=dict(cfg.design.continuous), categorical=dict(cfg.design.categorical),
+                       outputs=list(cfg.surrogate.outputs), seed=cfg.surrogate_seed,
+                       **cfg.surrogate.options)
+
+
+def load_surrogate(path: Path) -> Any:
+    from surrogate import GPSurrogate
+
+    return GPSurrogate.load(path)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One planned DEM run."""
+
+    run: int
+    stage: str
+    iteration: int
+    group: str
+    point: int
+    replicate: int
+    design: dict[str, Any]
+    seed: int
+    key: str
+    config: dict[str, Any]
+
+    def meta(self) -> dict[str, Any]:
+        return {"run": self.run, "stage": self.stage, "iteration": self.iteration,
+                "group": self.group, "point": self.point, "replicate": self.replicate}
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Scalar metrics of a run summary; nested dicts as ``a.b``, short numeric lists as ``a.0``."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, name + "."))
+        elif isinstance(v, (list, tuple)) and 0 < len(v) <= 16 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            out.update({f"{name}.{i}": x for i, x in enumerate(v)})
+        elif isinstance(v, (bool, int, float, str)) or v is None:
+            out[name] = v
+    return out
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata as md
+
+    out = {"drumopt": code_version(), "python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "scikit-learn", "optuna", "pandas", "numba", "matplotlib",
+                "distributed"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+
+def _git_commit() -> dict[str, Any]:
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip() != ""
+        return {"commit": commit, "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {}
+
+
+class _Progress:
+    """A tqdm bar over DEM runs with the current best and the surrogate's state."""
+
+    def __init__(self, enabled: bool, name: str) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=0, desc=f"{name}: DEM runs", unit="run", dynamic_ncols=True,
+                            file=sys.stderr)
+        self.info: dict[str, str] = {}
+
+    def plan(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.total = (self.bar.total or 0) + n
+            self.bar.refresh()
+
+    def done(self, n: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def note(self, **info: str) -> None:
+        self.info.update(info)
+        if self.bar is not None:
+            self.bar.set_postfix_str("; ".join(f"{k} {v}" for k, v in self.info.items()))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+@dataclass
+class StudyResult:
+    """What :func:`run_study` returns (everything is also written to ``out_dir``)."""
+
+    out_dir: Path
+    runs: pd.DataFrame
+    recommendations: pd.DataFrame
+    confirmations: pd.DataFrame
+    iterations: pd.DataFrame
+    pareto: pd.DataFrame
+    model: Any
+    status: dict[str, str]
+    executed: int = 0
+    from_cache: int = 0
+    wall_time_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class StudyRunner:
+    """Runs one study into one results directory (see module docstring)."""
+
+    def __init__(self, cfg: StudyConfig, out_dir: str | Path | None = None, *,
+                 source_text: str | None = None, progress: bool | None = None,
+                 surrogate_factory: SurrogateFactory | None = None,
+                 retry_failed: bool = False, cache_dir: str | Path | None = None) -> None:
+        self.cfg = cfg
+        self.out = Path(out_dir) if out_dir is not None else cfg.results_dir()
+        self.source_text = source_text
+        self.progress_enabled = (sys.stderr.isatty() if progress is None else progress)
+        self.surrogate_factory = surrogate_factory or default_surrogate_factory
+        self.retry_failed = retry_failed
+        cdir = cache_dir or cfg.execution.cache_dir or (self.out / "cache")
+        self.cache = RunCache(Path(cdir).resolve())
+        self.records: dict[int, dict[str, Any]] = {}
+        self.specs: list[RunSpec] = []
+        self.executed = 0
+        self.from_cache = 0
+        self._executor: Executor | None = None
+        self._progress: _Progress | None = None
+        self._eval_version = ""
+        self._phase = "starting"
+        self._loop: ConfirmationLoop | None = None
+        self._started = _now()
+
+    # ------------------------------------------------------------------ the study
+    def run(self) -> StudyResult:
+        t0 = time.perf_counter()
+        cfg = self.cfg
+        self._prepare_dir()
+        ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides)
+        self._eval_version = evaluator_version(ev)
+        self._progress = _Progress(self.progress_enabled, cfg.study.name)
+        storage = open_storage(self._storage_url())
+        self._write_state("running")
+        try:
+            # 1. the design of experiments
+            self._phase = "design of experiments"
+            self._execute(self._plan_doe())
+            # 2. fit, search, confirm, refit ...
+            settings = LoopSettings(tolerance=cfg.optimise.tolerance,
+                                    confidence=cfg.optimise.confidence,
+                                    replicates=cfg.optimise.replicates, top_k=cfg.optimise.top_k,
+                                    max_iterations=cfg.optimise.max_iterations,
+                                    budget=cfg.optimise.budget)
+            loop = ConfirmationLoop(cfg.design.groups, cfg.design.continuous, cfg.optimise.objective,
+                                    settings, fit=self._fit,
+                                    recommend=lambda m, g, it: self._recommend(m, g, it, storage))
+            self._loop = loop
+            while True:
+                self._phase = f"confirmation round {loop.iteration}"
+                requests = loop.ask(self.runs_frame(ok_only=True), used=len(self.specs))
+                storage.flush()
+                if not requests:
+                    break
+                specs = self._plan_confirmations(requests)
+                self._execute(specs)
+                loop.tell([(req, self._outputs_of(spec)) for req, spec in zip(requests, specs)])
+                self._write_state("running")
+            model = loop.model
+            # 3. outputs
+            self._phase = "outputs"
+            pareto = self._pareto(model, storage)
+            storage.flush()
+            result = self._write_outputs(model, loop, pareto)
+            result.wall_time_s = time.perf_counter() - t0
+            self._write_manifest("complete", result.wall_time_s)
+            self._write_state("complete")
+            return result
+        except KeyboardInterrupt:
+            self._write_state("interrupted")
+            raise
+        except BaseException as exc:
+            self._write_state("failed", error=f"{type(exc).__name__}: {exc}")
+            raise
+        finally:
+            storage.flush()
+            if self._executor is not None:
+                self._executor.close()
+            self._progress.close()
+
+    # ------------------------------------------------------------------ planning
+    def _base_run_config(self) -> dict[str, Any]:
+        d = self.cfg.dem
+        return {"evaluator": d.evaluator, "evaluator_version": self._eval_version,
+                "preset": d.preset, "overrides": d.overrides}
+
+    def _spec(self, stage: str, iteration: int, gi: int, point: int, replicate: int,
+              design: dict[str, Any]) -> RunSpec:
+        cfg = self.cfg
+        seed = run_seed(cfg.study.seed, stage, iteration, gi, point, replicate)
+        full = {**design, **cfg.design.fixed}
+        run_config = {**self._base_run_config(), "design": full, "seed": seed}
+        group = group_label({k: design[k] for k in cfg.design.categorical})
+        return RunSpec(run=len(self.specs), stage=stage, iteration=iteration, group=group,
+                       point=point, replicate=replicate, design=full, seed=seed,
+                       key=run_key(run_config), config=run_config)
+
+    def _plan_doe(self) -> list[RunSpec]:
+        cfg = self.cfg
+        pts = design_points(cfg.design, cfg.doe, cfg.doe_seed)
+        specs = []
+        for gi, group in enumerate(cfg.design.groups):
+            for pi, p in enumerate(pts):
+                for r in range(cfg.doe.replicates):
+                    s = self._spec("doe", 0, gi, pi, r, {**p, **group})
+                    self.specs.append(s)
+                    specs.append(s)
+        return specs
+
+    def _plan_confirmations(self, requests: list[Request]) -> list[RunSpec]:
+        specs = []
+        for req in requests:
+            s = self._spec("confirm", req.iteration, req.group_index, req.rank, req.replicate,
+                           req.point)
+            self.specs.append(s)
+            specs.append(s)
+        return specs
+
+    # ------------------------------------------------------------------ execution
+    def _executor_now(self) -> Executor:
+        if self._executor is None:
+            e = self.cfg.execution
+            self._executor = make_executor(e.jobs, e.numba_threads, e.scheduler, e.retries)
+        return self._executor
+
+    def _execute(self, specs: list[RunSpec]) -> None:
+        """Run (or load from the cache) ``specs``, recording each as it completes."""
+        assert self._progress is not None
+        self._progress.plan(len(specs))
+        todo: list[RunSpec] = []
+        for s in specs:
+            hit = self.cache.get(s.key)
+            if hit is not None and not (self.retry_failed and hit.get("status") != "ok"):
+                self._record(s, hit)
+                self.from_cache += 1
+                self._progress.done()
+            else:
+                todo.append(s)
+        if self.from_cache:
+            self._progress.note(cached=str(self.from_cache))
+        if todo:
+            self._write_runs()
+        by_key = {s.key: s for s in todo}
+        d = self.cfg.dem
+        tasks = [Task(s.key, d.evaluator, d.preset, dict(d.overrides), {**s.design, "seed": s.seed})
+                 for s in todo]
+        if tasks:
+            for task, outcome in self._executor_now().run(tasks):
+                s = by_key[task.key]
+                result = outcome.to_dict()
+                self.cache.put(s.key, s.config, result)
+                self._record(s, result)
+                self.executed += 1
+                self._write_runs()
+                self._progress.done()
+                self._note_best()
+        self._write_runs()
+
+    def _record(self, s: RunSpec, result: dict[str, Any]) -> None:
+        outputs = result.get("outputs") or {}
+        row = {**s.meta(), **s.design, "seed": s.seed, "status": result["status"],
+               "attempts": result.get("attempts", 1),
+               "wall_time_s": result.get("wall_time_s", math.nan)}
+        metrics = _flatten(outputs)
+        for out in self.cfg.surrogate.outputs:  # surrogate outputs first, NaN when failed
+            row[out] = metrics.pop(out, math.nan)
+        row.update({k: v for k, v in metrics.items() if k not in row})
+        row["error"] = result.get("error", "")
+        row["key"] = s.key
+        if result["status"] == "ok":
+            missing = [o for o in self.cfg.surrogate.outputs
+                       if not isinstance(row[o], (int, float)) or not math.isfinite(row[o])]
+            if missing:
+                row["status"] = "failed"
+                row["error"] = (row["error"] + "; " if row["error"] else "") + \
+                    f"outputs missing from the run summary: {', '.join(missing)}"
+        self.records[s.run] = row
+
+    def _outputs_of(self, s: RunSpec) -> dict[str, Any] | None:
+        row = self.records[s.run]
+        if row["status"] != "ok":
+            return None
+        return {o: row[o] for o in self.cfg.surrogate.outputs}
+
+    def runs_frame(self, ok_only: bool = False) -> pd.DataFrame:
+        """The runs table so far (sorted by run)."""
+        rows = [self.records[k] for k in sorted(self.records)]
+        df = pd.DataFrame(rows)
+        if ok_only and len(df):
+            df = df[df["status"] == "ok"].reset_index(drop=True)
+        return df
+
+    def _write_runs(self) -> None:
+        df = self.runs_frame()
+        atomic_write_text(self.out / "runs.csv", df.to_csv(index=False))
+        self._write_state("running")
+
+    def _note_best(self) -> None:
+        assert self._progress is not None
+        df = self.runs_frame(ok_only=True)
+        if not len(df):
+            return
+        o = self.cfg.optimise.objective
+        best = df.groupby("group")[o].max() if self.cfg.optimise.direction == "maximize" \
+            else df.groupby("group")[o].min()
+        self._progress.note(best=", ".join(f"{g} {v:.3g}" for g, v in best.items()))
+
+    # ------------------------------------------------------------------ surrogate and search
+    def _fit(self, runs: pd.DataFrame) -> Any:
+        cfg = self.cfg
+        cols = list(cfg.design.continuous) + list(cfg.design.categorical) + list(cfg.surrogate.outputs)
+        if not len(runs):
+            raise RuntimeError("no successful DEM run to fit the surrogate to "
+                               "(see the error column of runs.csv)")
+        data = runs[["run", *cols]].sort_values("run").reset_index(drop=True)
+        model = self.surrogate_factory(cfg).fit(data[cols])
+        assert self._progress is not None
+        self._progress.note(surrogate=f"n={len(data)} {_q2_text(model, cfg.optimise.objective)}")
+        return model
+
+    def _incumbent(self, model: Any, group: dict[str, Any]) -> float | None:
+        """Best predicted objective mean at the group's observed designs (for EI)."""
+        cfg = self.cfg
+        df = self.runs_frame(ok_only=True)
+        for k, v in group.items():
+            df = df[df[k] == v]
+        if not len(df):
+            return None
+        pred = model.predict(df[list(cfg.design.continuous) + list(cfg.design.categorical)])
+        m = pred[f"{cfg.optimise.objective}_mean"]
+        return float(m.max() if cfg.optimise.direction == "maximize" else m.min())
+
+    def _bounds(self) -> list[Bound]:
+        return [Bound(c.output, c.min, c.max) for c in self.cfg.optimise.constraints]
+
+    def _recommend(self, model: Any, group: dict[str, Any], iteration: int,
+                   storage: Any) -> list[Candidate]:
+        cfg, o = self.cfg, self.cfg.optimise
+        gi = cfg.design.groups.index(group)
+        return recommend(model, cfg.design.continuous, group, objective=o.objective,
+                         direction=o.direction, acquisition=o.acquisition, kappa=o.kappa,
+                         incumbent=self._incumbent(model, group) if o.acquisition == "ei" else None,
+                         constraints=self._bounds(), n_trials=o.n_trials, top_k=o.top_k,
+                         min_distance=max(2 * o.tolerance, 0.05),
+                         seed=derive_seed(cfg.study.seed, STAGES["search"], iteration, gi),
+                         storage=storage.storage,
+                         study_name=f"iter{iteration:02d}-{group_label(group)}")
+
+    def _pareto(self, model: Any, storage: Any) -> pd.DataFrame:
+        cfg, p = self.cfg, self.cfg.optimise.pareto
+        if not p.enabled:
+            return pd.DataFrame()
+        frames = []
+        for gi, group in enumerate(cfg.design.groups):
+            f = pareto_front(model, cfg.design.continuous, group, objectives=p.objectives,
+                             directions=p.directions, constraints=self._bounds(),
+                             n_trials=p.n_trials, population=p.population,
+                             seed=derive_seed(cfg.study.seed, STAGES["pareto"], gi),
+                             storage=storage.storage, study_name=f"pareto-{group_label(group)}")
+            f.insert(0, "group", group_label(group))
+            frames.append(f)
+        out = pd.concat(frames, ignore_index=True)
+        keys = ["group", *cfg.design.continuous]
+        return out.drop_duplicates(subset=keys, ignore_index=True)
+
+    # ------------------------------------------------------------------ outputs
+    def _write_outputs(self, model: Any, loop: ConfirmationLoop, pareto: pd.DataFrame) -> StudyResult:
+        cfg, out = self.cfg, self.out
+        runs = self.runs_frame()
+        model_path = out / SURROGATE_DIR
+        model.save(model_path)
+        recs = _recommendations(cfg, loop, model)
+        confs = _confirmations(cfg, loop)
+        hist = loop.history_frame()
+        for name, df in (("recommendations", recs), ("confirmations", confs),
+                         ("iterations", hist), ("pareto", pareto)):
+            atomic_write_text(out / f"{name}.csv", df.to_csv(index=False))
+        result = StudyResult(out, runs, recs, confs, hist, pareto, model, loop.status(),
+                             self.executed, self.from_cache)
+        if cfg.outputs.plots:
+            _report.write_plots(out, cfg, runs, model, recs, hist, pareto)
+        if cfg.outputs.report:
+            _report.write_report(out, cfg, runs, model, recs, hist, pareto, loop.status(),
+                                 manifest=self._manifest("complete"))
+        return result
+
+    # ------------------------------------------------------------------ bookkeeping files
+    def _storage_url(self) -> str:
+        url = self.cfg.optimise.storage
+        return url if url else f"journal:{self.out / 'optuna.journal'}"
+
+    def _prepare_dir(self) -> None:
+        out = self.out
+        out.mkdir(parents=True, exist_ok=True)
+        resolved = out / "config.resolved.json"
+        if resolved.exists():
+            old = json.loads(resolved.read_text())
+            old_hash = old.get("results_hash")
+            if old_hash and old_hash != self.cfg.results_hash():
+                raise StudyMismatch(
+                    f"{out} holds a different study (results hash {old_hash[:12]}, this one "
+                    f"{self.cfg.results_hash()[:12]}); choose another --out or remove it")
+        if self.source_text is not None:
+            atomic_write_text(out / "study.toml", self.source_text)
+        elif not (out / "study.toml").exists():
+            atomic_write_text(out / "study.toml", _to_toml(self.cfg.to_dict()))
+        atomic_write_text(resolved, json.dumps({"results_hash": self.cfg.results_hash(),
+                                                "config": self.cfg.to_dict()}, indent=2))
+        e = self.cfg.execution
+        atomic_write_text(out / "run.json", json.dumps({
+            "results_dir": str(out.resolve()), "cache_dir": str(self.cache.root),
+            "jobs": e.jobs, "numba_threads": e.numba_threads, "scheduler": e.scheduler,
+            "retries": e.retries}, indent=2))
+        self._write_manifest("running", None)
+
+    def _manifest(self, status: str, wall: float | None = None) -> dict[str, Any]:
+        cfg = self.cfg
+        df = self.runs_frame()
+        n_ok = int((df["status"] == "ok").sum()) if len(df) else 0
+        return {
+            "study": cfg.study.name, "status": status,
+            "config_hash": hashlib_sha256(canonical_json(cfg.to_dict())),
+            "results_hash": cfg.results_hash(),
+            "evaluator": cfg.dem.evaluator, "evaluator_version": self._eval_version,
+            "analytic_evaluator": is_analytic(cfg.dem.evaluator), "preset": cfg.dem.preset,
+            "seeds": {"study": cfg.study.seed, "doe": cfg.doe_seed, "surrogate": cfg.surrogate_seed,
+                      "runs": "runs.csv column 'seed' (numpy SeedSequence of study seed, stage, "
+                              "iteration, group, point, replicate)"},
+            "versions": _versions(), "git": _git_commit(),
+            "host": {"name": socket.gethostname(), "platform": platform.platform(),
+                     "cpus": os.cpu_count(), "python": sys.executable},
+            "execution": {"jobs": cfg.execution.jobs, "numba_threads": cfg.execution.numba_threads,
+                          "scheduler": cfg.execution.scheduler, "retries": cfg.execution.retries},
+            "runs": {"total": len(df), "ok": n_ok, "failed": len(df) - n_ok,
+                     "executed_this_session": self.executed, "from_cache_this_session": self.from_cache},
+            "started": self._started, "finished": _now() if status == "complete" else None,
+            "wall_time_s": wall,
+        }
+
+    def _write_manifest(self, status: str, wall: float | None) -> None:
+        atomic_write_text(self.out / "manifest.json", json.dumps(self._manifest(status, wall), indent=2))
+
+    def _write_state(self, status: str, error: str = "") -> None:
+        df = self.runs_frame()
+        n_ok = int((df["status"] == "ok").sum()) if len(df) else 0
+        loop = self._loop
+        state = {"status": status, "phase": self._phase, "pid": os.getpid(),
+                 "host": socket.gethostname(), "updated": _now(), "planned": len(self.specs),
+                 "done": len(df), "ok": n_ok, "failed": len(df) - n_ok,
+                 "executed_this_session": self.executed, "from_cache_this_session": self.from_cache,
+                 "budget": self.cfg.optimise.budget,
+                 "iteration": loop.iteration if loop else 0,
+                 "groups": loop.status() if loop else {}, "error": error}
+        atomic_write_text(self.out / "state.json", json.dumps(state, indent=2))
+
+
+def hashlib_sha256(text: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _q2_text(model: Any, objective: str) -> str:
+    """``Q²=0.93`` from the model's validation table, when it has one."""
+    try:
+        v = model.validation
+        if isinstance(v.index, pd.MultiIndex):
+            row = v.loc[(objective, "all")]
+            return f"Q²={float(row['q2']):.2f}"
+        return ""
+    except Exception:
+        return ""
+
+
+def _recommendations(cfg: StudyConfig, loop: ConfirmationLoop, model: Any) -> pd.DataFrame:
+    rows = []
+    status = loop.status()
+    o = cfg.optimise.objective
+    finals = loop.final()
+    for group in cfg.design.groups:
+        label = group_label(group)
+        c = finals[label]
+        row: dict[str, Any] = {"group": label, **group, "status": status[label]}
+        if c is None:
+            rows.append(row)
+            continue
+        lo, hi = c.interval()
+        row.update(c.design)
+        row.update({"iteration": c.iteration, "objective": o,
+                    "predicted_mean": c.predicted.get(f"{o}_mean"),
+                    "predicted_std": c.predicted.get(f"{o}_std"),
+                    "predicted_pred_std": c.predicted.get(f"{o}_pred_std"),
+                    "interval_lo": lo, "interval_hi": hi,
+                    "confirmed_mean": c.mean(), "confirmed_std": c.std(), "confirmed_n": c.n(),
+                    "confirmed_failed": c.n_failed, "agreement": c.agrees()})
+        final = model.predict(pd.DataFrame([{**c.design, **group}]))
+        for out in cfg.surrogate.outputs:
+            row[f"{out}_predicted_mean"] = c.predicted.get(f"{out}_mean")
+            row[f"{out}_predicted_std"] = c.predicted.get(f"{out}_std")
+            row[f"{out}_confirmed_mean"] = c.mean(out)
+            row[f"{out}_confirmed_std"] = c.std(out)
+            row[f"{out}_final_mean"] = float(final[f"{out}_mean"].iloc[0])
+            row[f"{out}_final_std"] = float(final[f"{out}_std"].iloc[0])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _confirmations(cfg: StudyConfig, loop: ConfirmationLoop) -> pd.DataFrame:
+    rows = []
+    for c in loop.confirmations:
+        lo, hi = c.interval()
+        row = {"iteration": c.iteration, "group": group_label(c.group), **c.group, "rank": c.rank,
+               **c.design, "predicted_mean": c.predicted.get(f"{c.objective}_mean"),
+               "predicted_std": c.predicted.get(f"{c.objective}_std"),
+               "predicted_pred_std": c.predicted.get(f"{c.objective}_pred_std"),
+               "interval_lo": lo, "interval_hi": hi, "confirmed_mean": c.mean(),
+               "confirmed_std": c.std(), "confirmed_n": c.n(), "confirmed_failed": c.n_failed,
+               "agreement": c.agrees()}
+        for out in cfg.surrogate.outputs:
+            if out != c.objective:
+                row[f"{out}_confirmed_mean"] = c.mean(out)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _to_toml(d: dict[str, Any]) -> str:
+    """A minimal TOML writer for resolved configs (used when no source text is given)."""
+    lines: list[str] = []
+
+    def val(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{json.dumps(k)} = {val(x)}" for k, x in v.items()) + "}"
+        raise TypeError(type(v))
+
+    def table(prefix: str, t: dict[str, Any]) -> None:
+        scalars = {k: v for k, v in t.items() if not isinstance(v, dict) and v is not None
+                   and not (isinstance(v, list) and v and isinstance(v[0], dict))}
+        subs = {k: v for k, v in t.items() if isinstance(v, dict)}
+        arrays = {k: v for k, v in t.items() if isinstance(v, list) and v and isinstance(v[0], dict)}
+        if prefix:
+            lines.append(f"[{prefix}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {val(v)}")
+        lines.append("")
+        for k, v in subs.items():
+            table(f"{prefix}.{k}" if prefix else k, v)
+        for k, items in arrays.items():
+            for item in items:
+                lines.append(f"[[{prefix}.{k}]]")
+                for kk, vv in item.items():
+                    if vv is not None:
+                        lines.append(f"{kk} = {val(vv)}")
+                lines.append("")
+
+    table("", d)
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- entry points
+
+
+def run_study(study: str | Path | StudyConfig, out_dir: str | Path | None = None, *,
+              jobs: int | None = None, scheduler: str | None = None,
+              progress: bool | None = None, surrogate_factory: SurrogateFactory | None = None,
+              retry_failed: bool = False, cache_dir: str | Path | None = None) -> StudyResult:
+    """Run a study (a TOML path or a :class:`StudyConfig`) and write its results directory."""
+    source_text = None
+    if isinstance(study, StudyConfig):
+        cfg = study
+    else:
+        cfg = load_config(study)
+        source_text = Path(study).read_text(encoding="utf-8")
+    cfg = cfg.with_execution(jobs=jobs, scheduler=scheduler)
+    runner = StudyRunner(cfg, out_dir, source_text=source_text, progress=progress,
+                         surrogate_factory=surrogate_factory, retry_failed=retry_failed,
+                         cache_dir=cache_dir)
+    return runner.run()
+
+
+def resume_study(out_dir: str | Path, *, jobs: int | None = None, scheduler: str | None = None,
+                 progress: bool | None = None, surrogate_factory: SurrogateFactory | None = None,
+                 retry_failed: bool = False) -> StudyResult:
+    """Resume (or re-finish) the study in ``out_dir``: cached runs are loaded, not rerun."""
+    out = Path(out_dir)
+    if not (out / "study.toml").exists():
+        raise FileNotFoundError(f"{out} is not a study results directory (no study.toml)")
+    cache_dir = None
+    info = out / "run.json"
+    if info.exists():
+        run_info = json.loads(info.read_text())
+        cache_dir = run_info.get("cache_dir")
+        if jobs is None and scheduler is None:
+            jobs, scheduler = run_info.get("jobs"), run_info.get("scheduler") or None
+    return run_study(out / "study.toml", out, jobs=jobs, scheduler=scheduler, progress=progress,
+                     surrogate_factory=surrogate_factory, retry_failed=retry_failed,
+                     cache_dir=cache_dir)
+
+
+def read_state(out_dir: str | Path) -> dict[str, Any]:
+    """The study's state.json, with ``alive`` telling whether its process still runs here."""
+    out = Path(out_dir)
+    path = out / "state.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{out} is not a study results directory (no state.json)")
+    state = json.loads(path.read_text())
+    alive = None
+    if state.get("host") == socket.gethostname() and state.get("pid"):
+        try:
+            os.kill(int(state["pid"]), 0)
+            alive = True
+        except ProcessLookupError:
+            alive = False
+        except PermissionError:
+            alive = True
+    state["alive"] = alive
+    return state
