@@ -79,9 +79,9 @@ def plot_slice(
     for n, v in base.items():
         if n in model.bounds_:
             a, b = model.bounds_[n]
-            near &= np.abs(data[n].to_numpy(dtype=float) - float(v)) <= data_window * (b - a)
+            near = near & (np.abs(data[n].to_numpy(dtype=float) - float(v)) <= data_window * (b - a))
         else:
-            near &= (data[n] == v).to_numpy()
+            near = near & (data[n] == v).to_numpy()
     for ax, out in zip(axes, outs):
         for i, mode in enumerate(modes):
             frame = pd.DataFrame({input: x, **{k: [v] * n_points for k, v in base.items()}})
@@ -96,8 +96,9 @@ def plot_slice(
             if show_pred:
                 ax.plot(x, m - Z95 * ps, color=color, ls="--", lw=0.8)
                 ax.plot(x, m + Z95 * ps, color=color, ls="--", lw=0.8)
-            sel = np.ones(len(data), dtype=bool) if first is None else (data[first] == mode).to_numpy()
-            sel &= data[out].notna().to_numpy()
+            sel = data[out].notna().to_numpy()
+            if first is not None:
+                sel = sel & (data[first] == mode).to_numpy()
             ax.scatter(data.loc[sel & near, input], data.loc[sel & near, out], color=color, s=18,
                        edgecolor="k", lw=0.4, zorder=3)
             ax.scatter(data.loc[sel & ~near, input], data.loc[sel & ~near, out], color=color, s=10,
@@ -110,7 +111,8 @@ def plot_slice(
     where = ", ".join(f"{k}={v:g}" if isinstance(v, numbers.Real) else f"{k}={v}" for k, v in base.items())
     fig.suptitle(
         f"slice along {input}" + (f" at {where}" if where else "")
-        + " — shaded: 95 % latent mean" + (", dashed: 95 % one run" if show_pred else ""),
+        + " — shaded: 95 % latent mean" + (", dashed: 95 % one run" if show_pred else "")
+        + (f"; points: runs within {data_window:.0%} of the slice (faint: others)" if base else ""),
         fontsize=9,
     )
     return fig
