@@ -1,7 +1,8 @@
 """Plots of a fitted surrogate: 1-D slices with bands, and leave-one-out parity.
 
-Figures are built with :class:`matplotlib.figure.Figure` (no pyplot state), so they display
-once in a notebook and can be saved with ``fig.savefig``.
+Figures are made by pyplot (so a notebook's inline backend is loaded and knows how to show
+them) and closed at once: pyplot keeps no reference, the returned figure displays exactly once
+as a cell's value, and ``fig.savefig`` works as usual.
 """
 from __future__ import annotations
 
@@ -28,7 +29,10 @@ def _outputs(model, outputs) -> list[str]:
 def _grid(n: int, width: float = 4.2, height: float = 3.4) -> tuple[Figure, list]:
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
-    fig = Figure(figsize=(width * cols, height * rows), layout="constrained")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(width * cols, height * rows), layout="constrained")
+    plt.close(fig)
     axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n)]
     return fig, axes
 
