@@ -14,7 +14,7 @@ Acquisitions (all maximised after a sign change for ``direction = "minimize"``):
   group's observed designs).
 
 Constraints bound predicted output means (``min``/``max``); optuna sees them through the
-sampler's ``constraints_func`` (feasible when every value is ≤ 0).
+``Trial.set_constraint`` (feasible when every value is ≤ 0).
 
 The model is anything with ``predict(DataFrame) -> DataFrame`` giving
 ``<output>_mean``, ``<output>_std`` and ``<output>_pred_std`` columns (``GPSurrogate``).
@@ -37,6 +37,23 @@ __all__ = ["Predictor", "Bound", "Candidate", "predict_points", "utility",
            "constraint_values", "recommend", "pareto_front", "group_label"]
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+# optuna >= 5 takes constraint values per trial (Trial.set_constraint); older versions need
+# the sampler's constraints_func (deprecated since 5.0)
+_SET_CONSTRAINT = hasattr(optuna.trial.Trial, "set_constraint")
+
+
+def _constraints_func(constraints: Sequence["Bound"]) -> Any:
+    if not constraints or _SET_CONSTRAINT:
+        return None
+    return lambda t: t.user_attrs["constraints"]
+
+
+def _set_constraints(trial: optuna.trial.Trial, values: np.ndarray) -> None:
+    trial.set_user_attr("constraints", [float(c) for c in values])
+    if _SET_CONSTRAINT:
+        for j, c in enumerate(values):
+            trial.set_constraint(f"c{j}", float(c))
 
 
 class Predictor(Protocol):
@@ -155,7 +172,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         sampler = optuna.samplers.TPESampler(
             seed=seed, multivariate=True, n_startup_trials=0, constant_liar=True,
-            constraints_func=(lambda t: t.user_attrs["constraints"]) if constraints else None)
+            constraints_func=_constraints_func(constraints))
     name = study_name or f"recommend-{group_label(group)}"
     if storage is not None:
         _delete_if_exists(storage, name)
@@ -178,7 +195,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
         cv = constraint_values(pred, constraints)
         for i, trial in enumerate(trials):
             if constraints:
-                trial.set_user_attr("constraints", [float(c) for c in cv[i]])
+                _set_constraints(trial, cv[i])
             trial.set_user_attr("source", source)
             trial.set_user_attr("predicted_mean", float(pred[f"{objective}_mean"].iloc[i]))
             study.tell(trial, float(u[i]))
@@ -295,7 +312,7 @@ def pareto_front(model: Predictor, continuous: Mapping[str, tuple[float, float]]
     names = list(continuous)
     sampler = optuna.samplers.NSGAIISampler(
         seed=seed, population_size=population,
-        constraints_func=(lambda t: t.user_attrs["constraints"]) if constraints else None)
+        constraints_func=_constraints_func(constraints))
     name = study_name or f"pareto-{group_label(group)}"
     if storage is not None:
         _delete_if_exists(storage, name)
@@ -315,7 +332,7 @@ def pareto_front(model: Predictor, continuous: Mapping[str, tuple[float, float]]
         cv = constraint_values(pred, constraints)
         for i, trial in enumerate(trials):
             if constraints:
-                trial.set_user_attr("constraints", [float(c) for c in cv[i]])
+                _set_constraints(trial, cv[i])
             rows[trial.number] = _pred_dict(pred, i)
             study.tell(trial, [float(pred[f"{o}_mean"].iloc[i]) for o in objectives])
     best = study.best_trials

@@ -322,7 +322,7 @@ class _Table:
         """Value of ``key`` converted to ``kind``; on error records it and returns ``default``."""
         self.allowed.append(key)
         path = self._p(key)
-        if key not in self.data:
+        if self.data.get(key) is None:  # TOML has no null; None = unset (from to_dict())
             if default is _MISSING:
                 self.errors.add(path, f"required key missing ({_KIND_TEXT[kind]})")
                 return None
