@@ -11,7 +11,7 @@ Usage as a script::
 
 Functions: :func:`liggghts_available`, :func:`run_liggghts_settle`,
 :func:`run_liggghts_settle_bed` (also dumps the settled bed), :func:`read_lammps_dump`,
-:func:`bed_contact_stats`. The parameter ``np`` (MPI process count) follows the brief, so
+:func:`load_reference_bed` (stored bed, no LIGGGHTS needed), :func:`bed_contact_stats`. The parameter ``np`` (MPI process count) follows the brief, so
 numpy is imported as ``numpy`` here.
 """
 
@@ -43,6 +43,7 @@ __all__ = [
     "run_liggghts_settle_bed",
     "parse_liggghts_output",
     "read_lammps_dump",
+    "load_reference_bed",
     "bed_contact_stats",
 ]
 
@@ -255,6 +256,13 @@ def run_liggghts_settle_bed(
     rad = numpy.ascontiguousarray(dump["radius"][order])
     res["bed"] = bed_contact_stats(pos, rad)
     return res, pos, rad
+
+
+def load_reference_bed() -> tuple[numpy.ndarray, numpy.ndarray]:
+    """Stored LIGGGHTS settled bed (2 processes): positions (n, 3) m and radii (n,) m, by atom id."""
+    f = CASE_DIR / "liggghts_bed_np2.npz"
+    with numpy.load(f) as z:
+        return numpy.ascontiguousarray(z["positions"]), numpy.ascontiguousarray(z["radii"])
 
 
 def read_lammps_dump(path: str | os.PathLike) -> dict[str, numpy.ndarray]:
