@@ -156,7 +156,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
 
     ``n_trials`` optuna trials in all: ``n_startup`` (default: a third, at least 16)
     Sobol points, then TPE asked ``batch`` trials at a time (one vectorised prediction per
-    batch); then up to 2 polished points. Candidates are at least
+    batch); then the best ``min(top_k, 2)`` trials polished. Candidates are at least
     ``min_distance`` apart (max norm, as a fraction of each input's range). Infeasible
     designs are returned only when no trial is feasible (``feasible=False``).
     """
@@ -228,7 +228,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
     if polish and xs:
         X = np.array(xs)
         order = _ranked(np.array(us), np.array(vs))
-        starts = _distinct(X[order], lo, hi, min_distance)[:2]
+        starts = _distinct(X[order], lo, hi, min_distance)[:min(top_k, 2)]
         d = len(names)
         h = 1e-5
 
@@ -246,7 +246,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
         for x in starts:
             z0 = (x - lo) / (hi - lo)
             res = sopt.minimize(fg, z0, jac=True, method="L-BFGS-B",
-                                bounds=[(0.0, 1.0)] * d, options={"maxiter": 40})
+                                bounds=[(0.0, 1.0)] * d, options={"maxiter": 25, "ftol": 1e-9})
             polished.append(lo + np.clip(res.x, 0.0, 1.0) * (hi - lo))
         trials = []
         for row in polished:

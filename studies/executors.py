@@ -220,7 +220,7 @@ class DaskExecutor(Executor):
             futures.append(f)
         if not futures:
             return
-        ac = as_completed(futures)
+        ac = as_completed(futures, loop=self.client.loop)
         for fut in ac:
             task = owner.pop(fut.key)
             try:

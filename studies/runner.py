@@ -362,7 +362,8 @@ class StudyRunner:
         metrics = _flatten(outputs)
         for out in self.cfg.surrogate.outputs:  # surrogate outputs first, NaN when failed
             row[out] = metrics.pop(out, math.nan)
-        row.update({k: v for k, v in metrics.items() if k not in row})
+        # other metrics in name order, so fresh and cached runs give the same columns
+        row.update({k: metrics[k] for k in sorted(metrics) if k not in row})
         row["error"] = result.get("error", "")
         row["key"] = s.key
         if result["status"] == "ok":

@@ -130,7 +130,7 @@ def test_journal_storage_keeps_studies(tmp_path) -> None:  # noqa: ANN001
 
     study = optuna.load_study(study_name="iter01-pushing",
                               storage=JournalStorage(JournalFileBackend(str(path))))
-    assert len(study.trials) == 32  # 30 + 2 polished
+    assert len(study.trials) == 31  # 30 + 1 polished
     assert study.best_value == pytest.approx(BumpEvaluator.optimum("pushing")["loading_rate"], abs=1e-3)
     assert study.user_attrs["group"] == {"loading_mode": "pushing"}
     # searching again under the same name replaces the study (resume repeats it exactly)
