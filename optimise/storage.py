@@ -7,13 +7,16 @@
   the surrogate makes thousands of tiny writes; optuna's file backend fsyncs each one
   (~8 ms), so this backend buffers them in memory and appends them to the file in one write
   on :meth:`SearchStorage.flush` (after each search). One writer per file is assumed;
-- anything with ``://`` - an optuna RDB URL (``sqlite:///...``, ``postgresql://...``),
-  used as is; the one to give when several workers share the studies.
+- anything with ``://`` - an optuna RDB URL (``sqlite:///...``, ``postgresql://...``), the
+  one to give when several processes share the studies. The search runs in memory and each
+  finished study is copied into the database on :meth:`SearchStorage.flush` (one write per
+  trial instead of several).
 """
 from __future__ import annotations
 
 from typing import Any
 
+import optuna
 from optuna.storages import JournalStorage
 from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
 
@@ -53,11 +56,25 @@ class SearchStorage:
             self._backend = BufferedJournalBackend(url.removeprefix("journal:"))
             self.storage = JournalStorage(self._backend)
         elif url:
-            self.storage = url
+            self.storage = optuna.storages.InMemoryStorage()
+        self._copied: set[str] = set()
 
     def flush(self) -> None:
+        """Persist what the searches wrote since the last flush."""
         if self._backend is not None:
             self._backend.flush()
+        elif self.url:
+            for summary in optuna.get_all_study_summaries(self.storage, include_best_trial=False):
+                name = summary.study_name
+                if name in self._copied:
+                    continue
+                try:
+                    optuna.delete_study(study_name=name, storage=self.url)
+                except KeyError:
+                    pass
+                optuna.copy_study(from_study_name=name, from_storage=self.storage,
+                                  to_storage=self.url, to_study_name=name)
+                self._copied.add(name)
 
 
 def open_storage(url: str = "") -> SearchStorage:

@@ -248,6 +248,9 @@ class StudyRunner:
                 self._phase = f"confirmation round {loop.iteration}"
                 requests = loop.ask(self.runs_frame(ok_only=True), used=len(self.specs))
                 storage.flush()
+                self._progress.note(round=f"{loop.iteration}", **{
+                    "converged:": ",".join(k for k, v in loop.status().items() if v == "converged")
+                    or "none"})
                 if not requests:
                     break
                 specs = self._plan_confirmations(requests)

@@ -140,3 +140,15 @@ def test_journal_storage_keeps_studies(tmp_path) -> None:  # noqa: ANN001
     st2.flush()
     names = optuna.get_all_study_names(JournalStorage(JournalFileBackend(str(path))))
     assert names == ["iter01-pushing"]
+
+
+def test_database_url_storage(tmp_path) -> None:  # noqa: ANN001
+    url = f"sqlite:///{tmp_path / 'opt.db'}"
+    for _ in range(2):  # the second pass replaces the study
+        st = open_storage(url)
+        recommend(ExactModel(), BOUNDS, {"loading_mode": "ejection"}, n_trials=20, seed=0,
+                  storage=st.storage, study_name="iter01-ejection")
+        st.flush()
+    assert optuna.get_all_study_names(url) == ["iter01-ejection"]
+    study = optuna.load_study(study_name="iter01-ejection", storage=url)
+    assert len(study.trials) == 21 and study.user_attrs["acquisition"] == "mean"

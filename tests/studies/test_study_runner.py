@@ -200,3 +200,17 @@ def test_dem_study_stops_up_front_without_scenario(tmp_path: Path) -> None:
                   "--quiet"])
     assert rc == 2
     assert not (tmp_path / "q" / "runs.csv").exists()
+
+
+def test_constraints_from_the_config_bind(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    cfg = parse_config(small(optimise__constraints=[{"output": "axial_velocity", "min": 0.42}],
+                             optimise__budget=20))
+    res = run_study(cfg, tmp_path / "c", progress=True)  # the progress bar must not get in the way
+    recs = res.recommendations.set_index("group")
+    for mode in ("ejection", "pushing"):
+        assert recs.loc[mode, "axial_velocity_predicted_mean"] >= 0.42 - 1e-3
+    # it binds: the unconstrained ejection optimum has a lower axial velocity
+    opt = BumpEvaluator.optimum("ejection")
+    assert BumpEvaluator.truth(opt["barrel_ratio"], opt["helical_angle"])["axial_velocity"] < 0.42
+    assert recs.loc["ejection", "helical_angle"] > opt["helical_angle"] + 2
+    assert "DEM runs" in capsys.readouterr().err
