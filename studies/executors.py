@@ -50,10 +50,12 @@ class Outcome:
     wall_time_s: float = 0.0  # of the last attempt [s]
     error: str = ""
     host: str = ""
+    traceback: str = ""  # of the last failed attempt
 
     def to_dict(self) -> dict[str, Any]:
         return {"status": self.status, "outputs": self.outputs, "attempts": self.attempts,
-                "wall_time_s": self.wall_time_s, "error": self.error, "host": self.host}
+                "wall_time_s": self.wall_time_s, "error": self.error, "host": self.host,
+                "traceback": self.traceback}
 
 
 def run_attempt(task: Task) -> dict[str, Any]:
@@ -108,7 +110,8 @@ class Executor(ABC):
         if task.attempt < self.retries:
             return replace(task, attempt=task.attempt + 1), None
         return None, Outcome("failed", {}, task.attempt + 1, result.get("wall_time_s", 0.0),
-                             "; ".join(errors.pop(task.key, [])), result.get("host", ""))
+                             "; ".join(errors.pop(task.key, [])), result.get("host", ""),
+                             result.get("traceback", ""))
 
 
 class SerialExecutor(Executor):
@@ -202,7 +205,11 @@ class DaskExecutor(Executor):
             raise ValueError("execution.scheduler needs dask[distributed]: "
                              "pip install 'drumopt[dask]'") from None
         self.address = address
-        self.client = Client(address, set_as_default=False)
+        try:
+            self.client = Client(address, set_as_default=False, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"execution.scheduler: cannot reach the Dask scheduler at "
+                             f"{address!r} ({exc})") from None
         self.jobs = max(1, sum(self.client.nthreads().values()))
 
     def close(self) -> None:

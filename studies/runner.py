@@ -224,9 +224,10 @@ class StudyRunner:
     def run(self) -> StudyResult:
         t0 = time.perf_counter()
         cfg = self.cfg
-        self._prepare_dir()
+        # a missing scenario (or bad evaluator options) stops the study before it writes anything
         ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides)
         self._eval_version = evaluator_version(ev)
+        self._prepare_dir()
         self._progress = _Progress(self.progress_enabled, cfg.study.name)
         storage = open_storage(self._storage_url())
         self._write_state("running")

@@ -199,7 +199,7 @@ def test_dem_study_stops_up_front_without_scenario(tmp_path: Path) -> None:
     rc = drumopt(["study", "run", str(STUDY_DIR / "quickstart.toml"), "--out", str(tmp_path / "q"),
                   "--quiet"])
     assert rc == 2
-    assert not (tmp_path / "q" / "runs.csv").exists()
+    assert not (tmp_path / "q").exists()  # stopped before writing anything
 
 
 def test_constraints_from_the_config_bind(tmp_path: Path, capsys) -> None:  # noqa: ANN001
