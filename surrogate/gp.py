@@ -179,10 +179,8 @@ class GPSurrogate(BaseEstimator):
         _data.check_bounds(df, self.bounds_, self.out_of_bounds, "in the training runs")
         design_cols = list(self.bounds_) + list(self.categories_)
         X_all = self._encode(df)
-        if self.cv == "design":
-            groups_all = _data.design_groups(df, design_cols)
-        else:
-            groups_all = np.arange(len(df))
+        designs_all = _data.design_groups(df, design_cols)
+        groups_all = designs_all if self.cv == "design" else np.arange(len(df))
         n_dims = len(design_cols)
         levels = [len(v) for v in self.categories_.values()]
         self.estimators_: dict[str, GaussianProcessRegressor] = {}
@@ -210,9 +208,9 @@ class GPSurrogate(BaseEstimator):
                     f"output {out!r} is constant ({y[0]:g}) over all {n} rows; nothing to model, "
                     "remove it from outputs"
                 )
-            X, groups = X_all[mask], groups_all[mask]
+            X, groups, designs = X_all[mask], groups_all[mask], designs_all[mask]
             sub = df.loc[mask]
-            n_designs = int(_data.design_groups(sub, design_cols).max() + 1)
+            n_designs = int(np.unique(designs).size)
             if n_designs < n_dims + 1:
                 warnings.warn(
                     f"output {out!r}: only {n_designs} distinct designs for {n_dims} inputs; "
@@ -265,7 +263,7 @@ class GPSurrogate(BaseEstimator):
             noise_n = float(k.k2.noise_level)
             part = sub[design_cols].copy()
             part.insert(0, "output", out)
-            part["design"] = groups
+            part["design"] = designs
             part["y"] = y
             part["loo_mean"] = m * scale + mean
             part["loo_pred_std"] = np.sqrt(v) * scale

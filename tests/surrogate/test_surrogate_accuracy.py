@@ -103,3 +103,11 @@ def test_more_inputs_and_outputs_without_categorical():
         "f_mean", "f_std", "f_pred_std", "g_mean", "g_std", "g_pred_std"
     ]
     assert m.mode_correlation_["f"] is None
+
+
+def test_leave_one_row_out_is_more_optimistic_with_replicates(fitted, shift_runs, make_model):
+    # leaving one replicate out keeps its sibling in: the error is about the noise only
+    rows = make_model(cv="row").fit(shift_runs)
+    v_row, v_design = rows.validation.loc[("y", "all")], fitted.validation.loc[("y", "all")]
+    assert v_row["n_designs"] == v_design["n_designs"] == 16
+    assert v_row["rmse"] < v_design["rmse"]
