@@ -9,6 +9,7 @@ targets hold on every dataset. Tolerances are stated in each test.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from surrogate import GPSurrogate
@@ -91,9 +92,7 @@ def test_validation_table(fitted):
 def test_more_inputs_and_outputs_without_categorical():
     rng = np.random.default_rng(3)
     u = syn.design(30, 3, seed=3)
-    df = (
-        syn.pd.DataFrame(u * [2.0, 10.0, 1.0] + [0.0, 5.0, -0.5], columns=["a", "b", "c"])
-    )
+    df = pd.DataFrame(u * [2.0, 10.0, 1.0] + [0.0, 5.0, -0.5], columns=["a", "b", "c"])
     df["f"] = np.sin(3 * u[:, 0]) + u[:, 1] ** 2 + rng.normal(0, 0.05, 30)
     df["g"] = u[:, 2] - u[:, 0] + rng.normal(0, 0.05, 30)
     m = GPSurrogate(inputs={"a": (0, 2), "b": (5, 15), "c": (-0.5, 0.5)}, outputs=["f", "g"], n_restarts=1).fit(df)
