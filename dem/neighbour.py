@@ -1,0 +1,153 @@
+"""Linked-cell neighbour search producing a half Verlet list in CSR form.
+
+``build_pairs`` returns, for every particle *i*, the particles *j > i* closer than
+``r_i + r_j + skin``: ``row_ptr`` (N+1) and ``cols`` (P). The transposed incidence
+(pairs in which a particle is the *j* side) is ``trow_ptr``/``tpairs``. Pairs whose two
+particles are both frozen are dropped. Contact history is carried from the previous list
+by :func:`transfer_history`.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def _cell_grid(pos, cell_size, max_cells):
+    n = pos.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = np.inf
+        hi[d] = -np.inf
+    for i in range(n):
+        for d in range(3):
+            v = pos[i, d]
+            if v < lo[d]:
+                lo[d] = v
+            if v > hi[d]:
+                hi[d] = v
+    h = cell_size
+    dims = np.empty(3, np.int64)
+    while True:
+        total = 1
+        for d in range(3):
+            dims[d] = max(1, int((hi[d] - lo[d]) / h) + 1)
+            total *= dims[d]
+        if total <= max_cells:
+            break
+        h *= 1.25
+    return lo, h, dims
+
+
+@njit(cache=True)
+def _bin(pos, lo, h, dims):
+    n = pos.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    cell_of = np.empty(n, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        cx = min(dims[0] - 1, int((pos[i, 0] - lo[0]) / h))
+        cy = min(dims[1] - 1, int((pos[i, 1] - lo[1]) / h))
+        cz = min(dims[2] - 1, int((pos[i, 2] - lo[2]) / h))
+        c = (cx * dims[1] + cy) * dims[2] + cz
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    members = np.empty(n, np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        members[fill[c]] = i
+        fill[c] += 1
+    return cell_of, counts, members
+
+
+@njit(cache=True, parallel=True)
+def _scan(pos, radius, frozen, skin, lo, h, dims, cell_of, start, members, row_ptr, cols, count_only):
+    n = pos.shape[0]
+    for i in prange(n):
+        c = cell_of[i]
+        cz = c % dims[2]
+        cy = (c // dims[2]) % dims[1]
+        cx = c // (dims[1] * dims[2])
+        k = 0
+        base = row_ptr[i]
+        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                    cc = (ax * dims[1] + ay) * dims[2] + az
+                    for m in range(start[cc], start[cc + 1]):
+                        j = members[m]
+                        if j <= i or (frozen[i] and frozen[j]):
+                            continue
+                        dx = pos[i, 0] - pos[j, 0]
+                        dy = pos[i, 1] - pos[j, 1]
+                        dz = pos[i, 2] - pos[j, 2]
+                        cut = radius[i] + radius[j] + skin
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if not count_only:
+                                cols[base + k] = j
+                            k += 1
+        if count_only:
+            row_ptr[i + 1] = k
+        else:
+            # sort the row by j so the list does not depend on cell traversal order
+            row = cols[base:base + k]
+            row.sort()
+
+
+@njit(cache=True)
+def build_pairs(pos, radius, frozen, skin, max_cells):
+    """Half neighbour list (CSR) of all pairs within r_i + r_j + skin (m)."""
+    n = pos.shape[0]
+    cell_size = 2.0 * radius.max() + skin if n > 0 else 1.0
+    lo, h, dims = _cell_grid(pos, cell_size, max_cells)
+    cell_of, start, members = _bin(pos, lo, h, dims)
+    row_ptr = np.zeros(n + 1, np.int64)
+    cols = np.empty(0, np.int64)
+    _scan(pos, radius, frozen, skin, lo, h, dims, cell_of, start, members, row_ptr, cols, True)
+    for i in range(n):
+        row_ptr[i + 1] += row_ptr[i]
+    cols = np.empty(row_ptr[n], np.int64)
+    _scan(pos, radius, frozen, skin, lo, h, dims, cell_of, start, members, row_ptr, cols, False)
+    # transposed incidence: for each particle, the pair indices where it is the j side
+    trow_ptr = np.zeros(n + 1, np.int64)
+    for p in range(cols.shape[0]):
+        trow_ptr[cols[p] + 1] += 1
+    for i in range(n):
+        trow_ptr[i + 1] += trow_ptr[i]
+    fill = trow_ptr[:-1].copy()
+    tpairs = np.empty(cols.shape[0], np.int64)
+    for i in range(n):
+        for p in range(row_ptr[i], row_ptr[i + 1]):
+            j = cols[p]
+            tpairs[fill[j]] = p
+            fill[j] += 1
+    return row_ptr, cols, trow_ptr, tpairs
+
+
+@njit(cache=True, parallel=True)
+def transfer_history(old_row_ptr, old_cols, old_hist, row_ptr, cols, hist):
+    """Copy each surviving pair's history from the old list into the new one (zeros otherwise)."""
+    n = row_ptr.shape[0] - 1
+    n_old = old_row_ptr.shape[0] - 1
+    for i in prange(n):
+        for p in range(row_ptr[i], row_ptr[i + 1]):
+            j = cols[p]
+            for k in range(hist.shape[1]):
+                hist[p, k] = 0.0
+            if i < n_old:
+                # rows are sorted: binary search
+                a = old_row_ptr[i]
+                b = old_row_ptr[i + 1]
+                while a < b:
+                    mid = (a + b) // 2
+                    if old_cols[mid] < j:
+                        a = mid + 1
+                    else:
+                        b = mid
+                if a < old_row_ptr[i + 1] and old_cols[a] == j:
+                    for k in range(hist.shape[1]):
+                        hist[p, k] = old_hist[a, k]

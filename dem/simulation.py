@@ -1,0 +1,443 @@
+"""The :class:`Simulation`: a state (particles, walls, contact histories) plus the
+pieces that act on it (contact law, rolling style, walls, integrator). Thin Python
+orchestration over the numba kernels of :mod:`dem.engine`."""
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from . import engine
+from .contact import ROLLING_MODELS
+from .geometry.mesh import MeshTopology
+from .materials import Interaction, Material, MaterialTable, rayleigh_time
+from .state import ParticleArrays, PairList, empty_pair_list, empty_wall_slots
+from .walls import Cylinder, Mesh, Motion, Plane, pack_walls, unit3, vec3
+
+
+class SimulationError(RuntimeError):
+    """A run became unstable; the message names the likely cause and the knob to turn."""
+
+
+def _array(value, shape_tail: tuple[int, ...], n: int | None, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64)
+    if n is not None and a.ndim == len(shape_tail) and a.shape == shape_tail and n != 1:
+        a = np.broadcast_to(a, (n, *shape_tail))
+    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail or (n is not None and a.shape[0] != n):
+        want = f"({n if n is not None else 'n'}{''.join(', ' + str(s) for s in shape_tail)})"
+        raise ValueError(f"{name} must have shape {want} (got {a.shape})")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        idx = int(np.argwhere(bad)[0][0])
+        raise ValueError(f"{name} contains NaN or infinite values (first at row {idx})")
+    return np.ascontiguousarray(a)
+
+
+class Simulation:
+    """A DEM simulation of spheres and rigid walls (SI units throughout).
+
+    Parameters: ``gravity`` (m/s²); ``dt`` (s) or ``None`` for ``dt_fraction`` × the
+    Rayleigh time of the smallest particle; ``rolling_model`` one of ``"epsd2"``
+    (default), ``"cdt"``, ``"none"``; ``skin`` Verlet skin (m, default ¼ of the smallest
+    radius); ``overlap_limit`` the overlap/radius at which a run is stopped as unstable;
+    ``seed`` for anything random the simulation does.
+    """
+
+    def __init__(self, gravity=(0.0, 0.0, -9.81), dt: float | None = None, dt_fraction: float = 0.2,
+                 rolling_model: str = "epsd2", seed: int = 0, skin: float | None = None,
+                 overlap_limit: float = 0.3) -> None:
+        self.gravity = vec3(gravity, "gravity")
+        if dt is not None and not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive time step in s (got {dt!r})")
+        if not (0.0 < dt_fraction <= 1.0):
+            raise ValueError(f"dt_fraction must lie in (0, 1] (got {dt_fraction!r})")
+        if rolling_model not in ROLLING_MODELS:
+            raise ValueError(f"rolling_model must be one of {sorted(ROLLING_MODELS)} (got {rolling_model!r})")
+        if skin is not None and not (skin > 0):
+            raise ValueError(f"skin must be a positive length in m (got {skin!r})")
+        if not (0.0 < overlap_limit < 1.0):
+            raise ValueError(f"overlap_limit must lie in (0, 1) (got {overlap_limit!r})")
+        self._dt_user = dt
+        self.dt_fraction = float(dt_fraction)
+        self.rolling_model = rolling_model
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(seed)
+        self._skin_user = skin
+        self.overlap_limit = float(overlap_limit)
+        self.materials = MaterialTable()
+        self.walls: list[Plane | Cylinder | Mesh] = []
+        n = 0
+        z = np.zeros((n, 3))
+        self._p = ParticleArrays(z, z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(n), np.zeros(n),
+                                 np.zeros(n), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.uint8),
+                                 z.copy())
+        self._pl: PairList = empty_pair_list(0)
+        self._slots = (empty_wall_slots(0, engine.MAX_WALL_CONTACTS), empty_wall_slots(0, engine.MAX_WALL_CONTACTS))
+        self._wall_arrays = None
+        self._table = None
+        self._dt: float | None = None
+        self._time = 0.0
+        self._steps = 0
+        self._need_forces = True
+        self._need_rebuild = True
+        self._vtk_frames: list[tuple[float, list[str]]] = []
+
+    # ------------------------------------------------------------------ set-up
+    def add_material(self, material: Material) -> None:
+        """Register a material (replacing one of the same name)."""
+        self.materials.add(material)
+        self._invalidate()
+
+    def set_interaction(self, a: str, b: str, interaction: Interaction) -> None:
+        """Set the pair coefficients between materials ``a`` and ``b``."""
+        self.materials.set_interaction(a, b, interaction)
+        self._invalidate()
+
+    def add_spheres(self, positions, radii, material: str = "coal", velocities=None,
+                    angular_velocities=None) -> np.ndarray:
+        """Add spheres at ``positions`` (n,3 m) with ``radii`` (n or scalar, m); returns their ids."""
+        pos = _array(positions, (3,), None, "positions")
+        n = pos.shape[0]
+        rad = np.asarray(radii, dtype=np.float64)
+        rad = np.broadcast_to(rad, (n,)).copy() if rad.ndim == 0 else rad
+        if rad.shape != (n,):
+            raise ValueError(f"radii must be a scalar or have shape ({n},) (got {rad.shape})")
+        if not np.all(np.isfinite(rad)) or np.any(rad <= 0):
+            bad = int(np.flatnonzero(~(np.isfinite(rad) & (rad > 0)))[0])
+            raise ValueError(f"radii must be positive and finite in m (sphere {bad}: {rad[bad]!r})")
+        mat = self.materials[material]
+        vel = np.zeros((n, 3)) if velocities is None else _array(velocities, (3,), n, "velocities")
+        omg = np.zeros((n, 3)) if angular_velocities is None else _array(angular_velocities, (3,), n,
+                                                                            "angular_velocities")
+        mass = mat.density * 4.0 / 3.0 * np.pi * rad**3
+        inertia = 0.4 * mass * rad**2
+        mt = np.full(n, self.materials.index(material), np.int64)
+        p = self._p
+        first = p.pos.shape[0]
+        cat = np.concatenate
+        self._p = ParticleArrays(
+            cat([p.pos, pos]), cat([p.vel, vel]), cat([p.omega, omg]), cat([p.force, np.zeros((n, 3))]),
+            cat([p.torque, np.zeros((n, 3))]), cat([p.radius, rad]), cat([p.mass, mass]),
+            cat([p.inv_mass, 1.0 / mass]), cat([p.inv_inertia, 1.0 / inertia]), cat([p.mtype, mt]),
+            cat([p.frozen, np.zeros(n, np.uint8)]), cat([p.pos_at_build, pos]),
+        )
+        self._slots = tuple(self._grow_slots(s, n) for s in self._slots)
+        self._invalidate()
+        return np.arange(first, first + n)
+
+    def _grow_slots(self, s, n):
+        e = empty_wall_slots(n, engine.MAX_WALL_CONTACTS)
+        return type(s)(*(np.concatenate([a, b]) for a, b in zip(s, e)))
+
+    def _motion_kw(self, center, velocity, angular_velocity) -> Motion:
+        return Motion.make(center, velocity, angular_velocity)
+
+    def add_plane(self, point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material: str = "steel",
+                  velocity=None, angular_velocity=None, center=None) -> int:
+        """Add an infinite plane through ``point`` whose ``normal`` points into the domain."""
+        self.materials.index(material)
+        pt = vec3(point, "point")
+        wall = Plane(pt, unit3(normal, "normal"), self.materials.index(material),
+                     Motion.make(pt if center is None else center, velocity, angular_velocity))
+        return self._add_wall(wall)
+
+    def add_cylinder(self, radius: float, point=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), inside: bool = True,
+                     bounds: tuple[float, float] | None = None, material: str = "steel",
+                     velocity=None, angular_velocity=None, center=None) -> int:
+        """Add a cylinder (m) about ``axis`` through ``point``; particles ``inside`` or outside it.
+        ``bounds`` limits its axial extent (m, measured from ``point``)."""
+        if not (math.isfinite(radius) and radius > 0):
+            raise ValueError(f"cylinder radius must be positive in m (got {radius!r})")
+        lo, hi = (-np.inf, np.inf) if bounds is None else (float(bounds[0]), float(bounds[1]))
+        if not lo < hi:
+            raise ValueError(f"cylinder bounds must satisfy lo < hi (got {bounds!r})")
+        pt = vec3(point, "point")
+        wall = Cylinder(pt, unit3(axis, "axis"), float(radius), bool(inside), (lo, hi),
+                        self.materials.index(material), Motion.make(pt if center is None else center,
+                                                                    velocity, angular_velocity))
+        return self._add_wall(wall)
+
+    def add_mesh(self, vertices, triangles=None, material: str = "steel", angular_velocity=None,
+                 center=None, velocity=None, name: str | None = None) -> int:
+        """Add a rigid triangle mesh: ``vertices`` (n,3 m) and ``triangles`` (m,3 int), or the path
+        of an STL file (ASCII or binary) as ``vertices``. Motion: the centre moves with
+        ``velocity`` (m/s); the mesh rotates with ``angular_velocity`` (rad/s) about it."""
+        if isinstance(vertices, (str, os.PathLike)):
+            from .io.stl import read_stl
+
+            path = Path(vertices)
+            vertices, triangles = read_stl(path)
+            name = name or path.name
+        if triangles is None:
+            raise ValueError("add_mesh needs triangles (or an STL path as the first argument)")
+        name = name or f"mesh{sum(isinstance(w, Mesh) for w in self.walls)}"
+        topo = MeshTopology(vertices, triangles, name=name)
+        wall = Mesh(topo, self.materials.index(material), Motion.make(center, velocity, angular_velocity), name)
+        return self._add_wall(wall)
+
+    def _add_wall(self, wall) -> int:
+        self.walls.append(wall)
+        self._wall_arrays = None
+        # wall object ids change when walls are added: start wall histories afresh
+        n = self.n_particles
+        self._slots = (empty_wall_slots(n, engine.MAX_WALL_CONTACTS), empty_wall_slots(n, engine.MAX_WALL_CONTACTS))
+        self._need_forces = True
+        return len(self.walls) - 1
+
+    def _invalidate(self) -> None:
+        self._table = None
+        self._need_forces = True
+        self._need_rebuild = True
+        self._wall_arrays = None
+        if self._dt_user is None and self._steps == 0:
+            self._dt = None
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def n_particles(self) -> int:
+        return int(self._p.pos.shape[0])
+
+    @property
+    def skin(self) -> float:
+        """Verlet skin (m)."""
+        if self._skin_user is not None:
+            return float(self._skin_user)
+        return 0.25 * float(self._p.radius.min()) if self.n_particles else 0.0
+
+    @property
+    def rayleigh_time(self) -> float:
+        """Smallest Rayleigh time over the particles (s)."""
+        if self.n_particles == 0:
+            raise ValueError("no particles: the Rayleigh time is undefined")
+        names = self.materials.names
+        best = math.inf
+        for k in np.unique(self._p.mtype):
+            rmin = float(self._p.radius[self._p.mtype == k].min())
+            best = min(best, rayleigh_time(rmin, self.materials[names[int(k)]]))
+        return best
+
+    @property
+    def dt(self) -> float:
+        """The time step (s): given, or dt_fraction × the Rayleigh time."""
+        if self._dt is None:
+            self._dt = float(self._dt_user) if self._dt_user is not None else self.dt_fraction * self.rayleigh_time
+        return self._dt
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._p.pos.copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._p.vel.copy()
+
+    @property
+    def angular_velocities(self) -> np.ndarray:
+        return self._p.omega.copy()
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._p.radius.copy()
+
+    @property
+    def masses(self) -> np.ndarray:
+        return self._p.mass.copy()
+
+    @property
+    def forces(self) -> np.ndarray:
+        """Total force on each particle at the last step (N)."""
+        return self._p.force.copy()
+
+    @property
+    def torques(self) -> np.ndarray:
+        return self._p.torque.copy()
+
+    @property
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy (J)."""
+        p = self._p
+        return float(0.5 * np.sum(p.mass * np.sum(p.vel**2, axis=1))
+                     + 0.5 * np.sum(np.sum(p.omega**2, axis=1) / p.inv_inertia))
+
+    def set_velocities(self, velocities, ids=None) -> None:
+        """Overwrite velocities (m/s) of all particles or of ``ids``."""
+        ids = np.arange(self.n_particles) if ids is None else np.asarray(ids)
+        self._p.vel[ids] = _array(velocities, (3,), len(ids), "velocities")
+
+    def set_angular_velocities(self, angular_velocities, ids=None) -> None:
+        ids = np.arange(self.n_particles) if ids is None else np.asarray(ids)
+        self._p.omega[ids] = _array(angular_velocities, (3,), len(ids), "angular_velocities")
+
+    def contacts(self) -> dict[str, np.ndarray]:
+        """Particle–particle contacts of the last step: ``i``, ``j``, ``overlap`` (m), ``force`` (N on i)."""
+        pl, p = self._pl, self._p
+        touch = pl.touch.astype(bool)
+        rows = np.repeat(np.arange(self.n_particles), np.diff(pl.row_ptr))
+        i, j = rows[touch], pl.cols[touch]
+        d = np.linalg.norm(p.pos[i] - p.pos[j], axis=1)
+        ovl = p.radius[i] + p.radius[j] - d
+        keep = ovl > 0
+        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.pf[touch][keep]}
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of particle–particle contacts at the last step."""
+        return int(self.contacts()["i"].size)
+
+    def wall_contacts(self) -> np.ndarray:
+        """Number of wall contacts of each particle at the last step."""
+        return self._slots[0].count.copy()
+
+    # ------------------------------------------------------------------ running
+    def _prepare(self) -> None:
+        if self.n_particles == 0:
+            raise ValueError("no particles to simulate: call add_spheres first")
+        if self._table is None:
+            used = {(int(a), int(b)) for a in np.unique(self._p.mtype)
+                    for b in list(np.unique(self._p.mtype)) + [w.material for w in self.walls]}
+            self._table = np.ascontiguousarray(self.materials.pair_tables(used))
+        if self._wall_arrays is None:
+            self._wall_arrays = pack_walls(self.walls, margin=1.05 * float(self._p.radius.max()) + self.skin)
+            self._check_walls()
+        if self._need_rebuild:
+            p = self._p
+            row_ptr, cols, trow_ptr, tpairs, hist, touch = engine._rebuild(p, self._pl, self.skin, self._max_cells())
+            n = cols.shape[0]
+            self._pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((n, 3)),
+                                np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
+            self._need_rebuild = False
+
+    def _max_cells(self) -> int:
+        return max(64 * self.n_particles, 1_000_000)
+
+    def _check_walls(self) -> None:
+        """Particles that start behind a plane or a cylinder wall are a clear error."""
+        p = self._p
+        for k, w in enumerate(self.walls):
+            if isinstance(w, Plane):
+                rot, cen = w.motion.transform(self._time)
+                nrm = rot @ w.normal
+                pt = cen + rot @ (w.point - w.motion.center)
+                dist = (p.pos - pt) @ nrm
+            elif isinstance(w, Cylinder):
+                rot, cen = w.motion.transform(self._time)
+                ax = rot @ w.axis
+                pt = cen + rot @ (w.point - w.motion.center)
+                rel = p.pos - pt
+                s = rel @ ax
+                rho = np.linalg.norm(rel - np.outer(s, ax), axis=1)
+                dist = (w.radius - rho) if w.inside else (rho - w.radius)
+                dist = np.where((s >= w.bounds[0]) & (s <= w.bounds[1]), dist, np.inf)
+            else:
+                continue
+            bad = dist < (1.0 - self.overlap_limit) * p.radius
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"particle {i} at {p.pos[i].tolist()} starts inside or deeply overlapping wall {k} "
+                    f"({type(w).__name__.lower()}): distance {dist[i]:.4g} m for radius {p.radius[i]:.4g} m "
+                    f"({int(bad.sum())} particles in all)")
+
+    def run(self, steps: int | None = None, duration: float | None = None, progress: bool = False,
+            callback: Callable[["Simulation"], object] | None = None, every: int | None = None) -> "Simulation":
+        """Advance by ``steps`` time steps or by ``duration`` (s), continuing from the last call.
+
+        ``callback(sim)`` is called every ``every`` steps (and at the end); ``progress``
+        shows a bar in simulated time. Raises :class:`SimulationError` when the run
+        becomes unstable, leaving the state of the last good check readable.
+        """
+        if (steps is None) == (duration is None):
+            raise ValueError("give exactly one of steps or duration")
+        self._prepare()
+        dt = self.dt
+        if duration is not None:
+            if not (math.isfinite(duration) and duration >= 0):
+                raise ValueError(f"duration must be a non-negative time in s (got {duration!r})")
+            steps = int(round(duration / dt))
+        if int(steps) != steps or steps < 0:
+            raise ValueError(f"steps must be a non-negative integer (got {steps!r})")
+        steps = int(steps)
+        chunk = int(every) if every else (max(1, min(steps, 2000)) if progress else max(steps, 1))
+        if chunk <= 0:
+            raise ValueError(f"every must be a positive number of steps (got {every!r})")
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=steps, unit="step", desc="DEM", leave=False)
+        done = 0
+        first_call = self._need_forces
+        try:
+            if steps == 0 and first_call:
+                self._advance(0)
+            while done < steps:
+                k = min(chunk, steps - done)
+                self._advance(k)
+                done += k
+                if bar is not None:
+                    bar.update(k)
+                    bar.set_postfix(t=f"{self._time:.4g}s")
+                if callback is not None and (every is not None):
+                    callback(self)
+        finally:
+            if bar is not None:
+                bar.close()
+        return self
+
+    def _advance(self, k: int) -> None:
+        a, b = self._slots
+        ovl = np.zeros(self.n_particles)
+        acc = np.zeros((self.n_particles, 7))
+        status, done, t, pl, a, b = engine.advance(
+            k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
+            ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
+            self.overlap_limit, 64, self._need_forces, ovl, acc)
+        self._pl = pl
+        self._slots = (a, b)
+        self._need_forces = False
+        self._steps += done
+        self._time = t
+        if status != engine.STATUS_OK:
+            i = int(np.nanargmax(np.where(np.isnan(ovl), np.inf, ovl))) if ovl.size else -1
+            what = ("positions or forces became NaN/infinite" if status == engine.STATUS_NAN
+                    else f"particle {i} overlaps by {ovl[i]:.3g} × its radius (limit {self.overlap_limit})")
+            raise SimulationError(
+                f"unstable run at t = {t:.6g} s (step {self._steps}): {what}. Likely cause: the time step "
+                f"is too large for the contact stiffness or impact speed — reduce dt_fraction "
+                f"(now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")
+
+    # ------------------------------------------------------------------ output
+    def write_vtk(self, directory: str | os.PathLike) -> Path:
+        """Write the current frame for ParaView (particles .vtp, each mesh .vtp) and update
+        ``series.pvd`` in ``directory``; returns the .pvd path."""
+        from .io import vtk
+
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        frame = len(self._vtk_frames)
+        p = self._p
+        files = []
+        name = f"particles_{frame:05d}.vtp"
+        vtk.write_particles(d / name, p.pos, p.radius, {
+            "radius": p.radius, "velocity": p.vel, "angular_velocity": p.omega,
+            "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64)})
+        files.append(name)
+        for k, w in enumerate(self.walls):
+            if isinstance(w, Mesh):
+                mname = f"mesh{k}_{frame:05d}.vtp"
+                vtk.write_mesh(d / mname, w.vertices_at(self._time), w.topology.tri_vertices)
+                files.append(mname)
+        self._vtk_frames.append((self._time, files))
+        entries = [(t, f) for t, fs in self._vtk_frames for f in fs]
+        return vtk.write_pvd(d / "series.pvd", entries) or d / "series.pvd"

@@ -1,0 +1,50 @@
+"""Structure-of-arrays containers passed to the numba kernels (plain namedtuples)."""
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from .contact import HISTORY_SIZE
+
+ParticleArrays = namedtuple(
+    "ParticleArrays",
+    ["pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia",
+     "mtype", "frozen", "pos_at_build"],
+)
+ParticleArrays.__doc__ = """Per-particle arrays: positions m (N,3), velocities m/s, angular velocities rad/s,
+force N and torque N m of the last step, radius m, mass kg, 1/mass, 1/moment of inertia,
+material index, frozen flag (uint8: not integrated), positions at the last list build."""
+
+PairList = namedtuple(
+    "PairList",
+    ["row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pf", "pti", "ptj", "povl"],
+)
+PairList.__doc__ = """Half Verlet list (CSR) with per-pair history and force buffers."""
+
+WallSlots = namedtuple("WallSlots", ["obj", "normal", "hist", "count"])
+WallSlots.__doc__ = """Per-particle wall contacts: wall object id, world normal, 6-double history."""
+
+WallArrays = namedtuple(
+    "WallArrays",
+    ["body_c0", "body_vel", "body_omega",
+     "plane_body", "plane_point", "plane_normal", "plane_mat",
+     "cyl_body", "cyl_point", "cyl_axis", "cyl_radius", "cyl_inside", "cyl_bounds", "cyl_mat",
+     "mesh_body", "mesh_mat", "tris", "tri_normal", "tri_edge", "tri_vert", "edge_tris",
+     "vt_ptr", "vt_idx", "grid_lo", "grid_h", "grid_dims", "grid_off", "cell_ptr", "cell_tris"],
+)
+WallArrays.__doc__ = """All wall primitives, packed (see dem.walls)."""
+
+
+def empty_pair_list(n: int) -> PairList:
+    """A pair list with no pairs for ``n`` particles (forces a rebuild on the first step)."""
+    z3 = np.zeros((0, 3))
+    return PairList(np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(n + 1, np.int64),
+                    np.zeros(0, np.int64), np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8),
+                    z3, z3.copy(), z3.copy(), np.zeros(0))
+
+
+def empty_wall_slots(n: int, k: int) -> WallSlots:
+    """Wall-contact slots for ``n`` particles with room for ``k`` contacts each."""
+    return WallSlots(np.full((n, k), -1, np.int64), np.zeros((n, k, 3)), np.zeros((n, k, HISTORY_SIZE)),
+                     np.zeros(n, np.int64))

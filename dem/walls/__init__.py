@@ -1,0 +1,206 @@
+"""Walls: analytic planes and cylinders, and triangle meshes, each a rigid body with
+prescribed motion (translation velocity of its centre + rotation about that centre).
+
+The Python side keeps a list of wall *specs*; :func:`pack_walls` turns them into the
+:class:`dem.state.WallArrays` the kernels read. Mesh contacts are found through a static
+cell grid in each mesh's own (reference) frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry.mesh import MeshTopology
+from ..state import WallArrays
+
+
+def vec3(value, name: str) -> np.ndarray:
+    """A finite 3-vector, or a clear error naming ``name``."""
+    a = np.asarray(value, dtype=np.float64)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers (got {value!r})")
+    return a
+
+
+def unit3(value, name: str) -> np.ndarray:
+    a = vec3(value, name)
+    n = float(np.linalg.norm(a))
+    if n == 0.0:
+        raise ValueError(f"{name} must be a non-zero vector (got {value!r})")
+    return a / n
+
+
+@dataclass
+class Motion:
+    """Prescribed rigid motion: centre c(t) = center + velocity·t (m, m/s); rotation with
+    constant ``angular_velocity`` (rad/s) about an axis through c(t)."""
+
+    center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    angular_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @classmethod
+    def make(cls, center=None, velocity=None, angular_velocity=None) -> "Motion":
+        return cls(
+            vec3((0, 0, 0) if center is None else center, "center"),
+            vec3((0, 0, 0) if velocity is None else velocity, "velocity"),
+            vec3((0, 0, 0) if angular_velocity is None else angular_velocity, "angular_velocity"),
+        )
+
+    def transform(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R(t), c(t)) of this body at time ``t`` (s)."""
+        from .kernels import body_transforms
+
+        rot, cen = body_transforms(self.center[None], self.velocity[None], self.angular_velocity[None], float(t))
+        return rot[0], cen[0]
+
+
+@dataclass
+class Plane:
+    """Infinite one-sided plane; ``normal`` points into the domain."""
+
+    point: np.ndarray
+    normal: np.ndarray
+    material: int
+    motion: Motion
+
+
+@dataclass
+class Cylinder:
+    """Cylinder of ``radius`` (m) about ``axis`` through ``point``; particles ``inside`` or
+    outside; ``bounds`` = axial extent (m, from ``point``)."""
+
+    point: np.ndarray
+    axis: np.ndarray
+    radius: float
+    inside: bool
+    bounds: tuple[float, float]
+    material: int
+    motion: Motion
+
+
+@dataclass
+class Mesh:
+    """Triangle mesh (reference configuration, m) with its topology."""
+
+    topology: MeshTopology
+    material: int
+    motion: Motion
+    name: str = "mesh"
+
+    def vertices_at(self, t: float) -> np.ndarray:
+        """World vertex positions at time ``t`` (s)."""
+        rot, cen = self.motion.transform(t)
+        return cen + (self.topology.vertices - self.motion.center) @ rot.T
+
+
+def _mesh_grid(topo: MeshTopology, margin: float, max_cells: int = 2_000_000):
+    """Static cell grid over a mesh's triangles inflated by ``margin`` (m)."""
+    v = topo.vertices[topo.tri_vertices]  # (m,3,3)
+    tlo = v.min(axis=1) - margin
+    thi = v.max(axis=1) + margin
+    lo = tlo.min(axis=0)
+    hi = thi.max(axis=0)
+    ext = hi - lo
+    # cell about the particle scale, but never more than max_cells
+    h = max(2.0 * margin, 1e-9)
+    while np.prod(np.floor(ext / h) + 1) > max_cells:
+        h *= 1.5
+    dims = (np.floor(ext / h) + 1).astype(np.int64)
+    lists: list[list[int]] = [[] for _ in range(int(np.prod(dims)))]
+    ilo = np.clip(np.floor((tlo - lo) / h).astype(np.int64), 0, dims - 1)
+    ihi = np.clip(np.floor((thi - lo) / h).astype(np.int64), 0, dims - 1)
+    for t in range(v.shape[0]):
+        for cx in range(ilo[t, 0], ihi[t, 0] + 1):
+            for cy in range(ilo[t, 1], ihi[t, 1] + 1):
+                base = (cx * dims[1] + cy) * dims[2]
+                for cz in range(ilo[t, 2], ihi[t, 2] + 1):
+                    lists[base + cz].append(t)
+    ptr = np.zeros(len(lists) + 1, np.int64)
+    ptr[1:] = np.cumsum([len(c) for c in lists])
+    idx = np.fromiter((t for c in lists for t in c), dtype=np.int64, count=int(ptr[-1]))
+    return lo, h, dims, ptr, idx
+
+
+def pack_walls(walls: list, margin: float) -> WallArrays:
+    """Pack wall specs into kernel arrays; ``margin`` (m) = largest particle radius + slack."""
+    bodies: list[Motion] = []
+
+    def body(m: Motion) -> int:
+        bodies.append(m)
+        return len(bodies) - 1
+
+    planes = [w for w in walls if isinstance(w, Plane)]
+    cyls = [w for w in walls if isinstance(w, Cylinder)]
+    meshes = [w for w in walls if isinstance(w, Mesh)]
+    i64 = np.int64
+    plane_body = np.array([body(w.motion) for w in planes], i64)
+    plane_point = np.array([w.point for w in planes], float).reshape(-1, 3)
+    plane_normal = np.array([w.normal for w in planes], float).reshape(-1, 3)
+    plane_mat = np.array([w.material for w in planes], i64)
+    cyl_body = np.array([body(w.motion) for w in cyls], i64)
+    cyl_point = np.array([w.point for w in cyls], float).reshape(-1, 3)
+    cyl_axis = np.array([w.axis for w in cyls], float).reshape(-1, 3)
+    cyl_radius = np.array([w.radius for w in cyls], float)
+    cyl_inside = np.array([int(w.inside) for w in cyls], i64)
+    cyl_bounds = np.array([w.bounds for w in cyls], float).reshape(-1, 2)
+    cyl_mat = np.array([w.material for w in cyls], i64)
+
+    mesh_body = np.array([body(w.motion) for w in meshes], i64)
+    mesh_mat = np.array([w.material for w in meshes], i64)
+    tris, tnorm, tedge, tvert, etris = [], [], [], [], []
+    glo, gh, gdims, goff, cptr, ctris = [], [], [], [], [np.zeros(1, i64)], []
+    t_off = e_off = v_off = cell_off = 0
+    vt_lists: list[np.ndarray] = []
+    for w in meshes:
+        topo = w.topology
+        m = topo.tri_vertices.shape[0]
+        tris.append(topo.vertices[topo.tri_vertices])
+        tnorm.append(topo.normals)
+        tedge.append(topo.tri_edges + e_off)
+        tvert.append(topo.tri_vertices + v_off)
+        et = topo.edge_triangles.copy()
+        et[et >= 0] += t_off
+        etris.append(et)
+        # vertex -> incident triangles (CSR, assembled below)
+        nv = topo.vertices.shape[0]
+        order = np.argsort(topo.tri_vertices.ravel(), kind="stable")
+        counts = np.bincount(topo.tri_vertices.ravel(), minlength=nv)
+        vt_lists.append((counts, (order // 3) + t_off))
+        lo, h, dims, ptr, idx = _mesh_grid(topo, margin)
+        glo.append(lo)
+        gh.append(h)
+        gdims.append(dims)
+        goff.append(cell_off)
+        cptr.append(ptr[1:] + cptr[-1][-1])
+        ctris.append(idx + t_off)
+        cell_off += int(np.prod(dims))
+        t_off += m
+        e_off += topo.edge_vertices.shape[0]
+        v_off += nv
+    if vt_lists:
+        counts = np.concatenate([c for c, _ in vt_lists])
+        vt_idx = np.concatenate([x for _, x in vt_lists]).astype(i64)
+    else:
+        counts = np.zeros(0, i64)
+        vt_idx = np.zeros(0, i64)
+    vt_ptr = np.zeros(counts.size + 1, i64)
+    vt_ptr[1:] = np.cumsum(counts)
+
+    def cat(parts, shape, dtype=float):
+        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape, dtype), dtype=dtype)
+
+    c0 = np.array([b.center for b in bodies], float).reshape(-1, 3)
+    bv = np.array([b.velocity for b in bodies], float).reshape(-1, 3)
+    bw = np.array([b.angular_velocity for b in bodies], float).reshape(-1, 3)
+    return WallArrays(
+        np.ascontiguousarray(c0), np.ascontiguousarray(bv), np.ascontiguousarray(bw),
+        plane_body, np.ascontiguousarray(plane_point), np.ascontiguousarray(plane_normal), plane_mat,
+        cyl_body, np.ascontiguousarray(cyl_point), np.ascontiguousarray(cyl_axis), cyl_radius, cyl_inside,
+        np.ascontiguousarray(cyl_bounds), cyl_mat,
+        mesh_body, mesh_mat, cat(tris, (0, 3, 3)), cat(tnorm, (0, 3)), cat(tedge, (0, 3), i64),
+        cat(tvert, (0, 3), i64), cat(etris, (0, 2), i64), vt_ptr, vt_idx,
+        cat([g[None] for g in glo], (0, 3)), np.array(gh, float), cat([g[None] for g in gdims], (0, 3), i64),
+        np.array(goff, i64), cat(cptr, (1,), i64), cat(ctris, (0,), i64),
+    )
