@@ -32,12 +32,13 @@ P_ESTAR, P_GSTAR, P_BETA, P_MUS, P_MUR = 0, 1, 2, 3, 4
 
 @njit(cache=True)
 def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
-                  e_star, g_star, beta, mu_s, mu_r, rolling_model, dt, hist):
+                  e_star, g_star, beta, mu_s, mu_r, rolling_model, dt, hist, q):
     """Contact force and rolling torque on body *i* from body *j*.
 
     ``delta`` overlap (m, > 0); ``n`` unit normal pointing from *j* to *i*; ``v`` velocity of
-    *i* relative to *j* at the contact point (m/s); ``w`` = ω_i − ω_j (rad/s); ``hist`` the
-    6-double history of this contact, updated in place. Returns
+    *i* relative to *j* at the contact point (m/s); ``w`` = ω_i − ω_j (rad/s); ``hist[q]`` the
+    6-double history of this contact, updated in place (row index, not a view: views in
+    parallel loops cost an atomic reference count each). Returns
     ``(fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn)``: total force on *i* (N), its tangential
     part (N, for the lever-arm torque), rolling torque on *i* (N m), and |Fn| (N).
     """
@@ -55,9 +56,9 @@ def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
     vty = vy - vn * ny
     vtz = vz - vn * nz
     # rotate the spring onto the current contact plane, keeping its length
-    xx = hist[0]
-    xy = hist[1]
-    xz = hist[2]
+    xx = hist[q, 0]
+    xy = hist[q, 1]
+    xz = hist[q, 2]
     old2 = xx * xx + xy * xy + xz * xz
     if old2 > 0.0:
         xn = xx * nx + xy * ny + xz * nz
@@ -89,9 +90,9 @@ def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
             xx = -ftx / st
             xy = -fty / st
             xz = -ftz / st
-    hist[0] = xx
-    hist[1] = xy
-    hist[2] = xz
+    hist[q, 0] = xx
+    hist[q, 1] = xy
+    hist[q, 2] = xz
     # rolling resistance on the tangential part of the relative rotation
     mx = 0.0
     my = 0.0
@@ -104,18 +105,18 @@ def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
         mmax = mu_r * r_eff * fn
         if rolling_model == ROLLING_EPSD2:
             kr = st * r_eff * r_eff
-            rx = hist[3] + kr * wtx * dt
-            ry = hist[4] + kr * wty * dt
-            rz = hist[5] + kr * wtz * dt
+            rx = hist[q, 3] + kr * wtx * dt
+            ry = hist[q, 4] + kr * wty * dt
+            rz = hist[q, 5] + kr * wtz * dt
             rm2 = rx * rx + ry * ry + rz * rz
             if rm2 > mmax * mmax:
                 s = mmax / math.sqrt(rm2)
                 rx *= s
                 ry *= s
                 rz *= s
-            hist[3] = rx
-            hist[4] = ry
-            hist[5] = rz
+            hist[q, 3] = rx
+            hist[q, 4] = ry
+            hist[q, 5] = rz
             mx = -rx
             my = -ry
             mz = -rz

@@ -59,15 +59,22 @@ def kick_drift(p, dt):
 @njit(cache=True, parallel=True)
 def pair_forces(p, pl, table, rolling_model, dt):
     """Hertz–Mindlin forces of every listed pair into ``pl.pf`` (on i), ``pl.pti``/``pl.ptj`` (torques)."""
+    # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
+    # made through namedtuple fields inside prange, and views/field reads in the loop body
+    # would cost atomic reference counts shared by all threads.
+    pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
+    row_ptr, cols = pl.row_ptr, pl.cols
     hist, touch, pf, pti, ptj, povl = pl.hist, pl.touch, pl.pf, pl.pti, pl.ptj, pl.povl
-    n = p.pos.shape[0]
+    n = pos.shape[0]
     for i in prange(n):
-        for q in range(pl.row_ptr[i], pl.row_ptr[i + 1]):
-            j = pl.cols[q]
-            dx = p.pos[i, 0] - p.pos[j, 0]
-            dy = p.pos[i, 1] - p.pos[j, 1]
-            dz = p.pos[i, 2] - p.pos[j, 2]
-            rs = p.radius[i] + p.radius[j]
+        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+        ri = radius[i]
+        for q in range(row_ptr[i], row_ptr[i + 1]):
+            j = cols[q]
+            dx = xi - pos[j, 0]
+            dy = yi - pos[j, 1]
+            dz = zi - pos[j, 2]
+            rs = ri + radius[j]
             d2 = dx * dx + dy * dy + dz * dz
             if d2 >= rs * rs:
                 if touch[q]:
@@ -79,24 +86,24 @@ def pair_forces(p, pl, table, rolling_model, dt):
             d = math.sqrt(d2)
             nx, ny, nz = dx / d, dy / d, dz / d
             delta = rs - d
-            ai = p.radius[i] - 0.5 * delta
-            aj = p.radius[j] - 0.5 * delta
+            ai = ri - 0.5 * delta
+            aj = radius[j] - 0.5 * delta
             # velocity of i relative to j at the contact point
-            cx = ai * p.omega[i, 0] + aj * p.omega[j, 0]
-            cy = ai * p.omega[i, 1] + aj * p.omega[j, 1]
-            cz = ai * p.omega[i, 2] + aj * p.omega[j, 2]
-            vx = p.vel[i, 0] - p.vel[j, 0] - (cy * nz - cz * ny)
-            vy = p.vel[i, 1] - p.vel[j, 1] - (cz * nx - cx * nz)
-            vz = p.vel[i, 2] - p.vel[j, 2] - (cx * ny - cy * nx)
-            r_eff = p.radius[i] * p.radius[j] / rs
-            m_eff = 1.0 / (p.inv_mass[i] + p.inv_mass[j])
-            ti = p.mtype[i]
-            tj = p.mtype[j]
+            cx = ai * omega[i, 0] + aj * omega[j, 0]
+            cy = ai * omega[i, 1] + aj * omega[j, 1]
+            cz = ai * omega[i, 2] + aj * omega[j, 2]
+            vx = vel[i, 0] - vel[j, 0] - (cy * nz - cz * ny)
+            vy = vel[i, 1] - vel[j, 1] - (cz * nx - cx * nz)
+            vz = vel[i, 2] - vel[j, 2] - (cx * ny - cy * nx)
+            r_eff = ri * radius[j] / rs
+            m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
+            ti = mtype[i]
+            tj = mtype[j]
             fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
                 delta, nx, ny, nz, vx, vy, vz,
-                p.omega[i, 0] - p.omega[j, 0], p.omega[i, 1] - p.omega[j, 1], p.omega[i, 2] - p.omega[j, 2],
+                omega[i, 0] - omega[j, 0], omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2],
                 r_eff, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR], table[ti, tj, P_BETA],
-                table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist[q])
+                table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
             pf[q, 0] = fx
             pf[q, 1] = fy
             pf[q, 2] = fz
@@ -110,131 +117,168 @@ def pair_forces(p, pl, table, rolling_model, dt):
             ptj[q, 0] = -aj * qx - mx
             ptj[q, 1] = -aj * qy - my
             ptj[q, 2] = -aj * qz - mz
-            povl[q] = delta / min(p.radius[i], p.radius[j])
+            povl[q] = delta / min(ri, radius[j])
     return 0
 
 
 @njit(cache=True)
 def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy, wwz,
-                  p, table, rolling_model, dt, wold, new_obj, new_normal, new_hist, nnew, used, acc):
-    """One wall contact of particle i: history matching, force, accumulate into ``acc``."""
+                  vel, omega, radius, mass, mtype, table, rolling_model, dt,
+                  old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, nnew, used):
+    """One wall contact of particle i: carry its history, compute the force.
+
+    Returns ``(nnew, used, fx, fy, fz, tx, ty, tz, overlap/R)``; slots are rows i*K + k.
+    """
     if nnew >= MAX_WALL_CONTACTS:
-        return nnew, used
+        return nnew, used, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    base = i * MAX_WALL_CONTACTS
     # carry the history of the old contact with this wall object whose normal is closest
     best = -1
     best_dot = 0.5
-    for k in range(wold.count[i]):
-        if wold.obj[i, k] == obj and not (used >> k) & 1:
-            dot = wold.normal[i, k, 0] * nx + wold.normal[i, k, 1] * ny + wold.normal[i, k, 2] * nz
+    for k in range(old_count[i]):
+        r = base + k
+        if old_obj[r] == obj and not (used >> k) & 1:
+            dot = old_normal[r, 0] * nx + old_normal[r, 1] * ny + old_normal[r, 2] * nz
             if dot > best_dot:
                 best_dot = dot
                 best = k
-    h = new_hist[i, nnew]
+    h = base + nnew
     if best >= 0:
         used |= 1 << best
         for k in range(HISTORY_SIZE):
-            h[k] = wold.hist[i, best, k]
+            new_hist[h, k] = old_hist[base + best, k]
     else:
         for k in range(HISTORY_SIZE):
-            h[k] = 0.0
-    new_obj[i, nnew] = obj
-    new_normal[i, nnew, 0] = nx
-    new_normal[i, nnew, 1] = ny
-    new_normal[i, nnew, 2] = nz
-    ox, oy, oz = p.omega[i, 0], p.omega[i, 1], p.omega[i, 2]
+            new_hist[h, k] = 0.0
+    new_obj[h] = obj
+    new_normal[h, 0] = nx
+    new_normal[h, 1] = ny
+    new_normal[h, 2] = nz
+    ox, oy, oz = omega[i, 0], omega[i, 1], omega[i, 2]
     # particle surface velocity at the contact point (at −lever·n from the centre) minus wall velocity
-    vx = p.vel[i, 0] + lever * (oy * nz - oz * ny) - wvx
-    vy = p.vel[i, 1] + lever * (oz * nx - ox * nz) - wvy
-    vz = p.vel[i, 2] + lever * (ox * ny - oy * nx) - wvz
-    ti = p.mtype[i]
+    vx = vel[i, 0] + lever * (oy * nz - oz * ny) - wvx
+    vy = vel[i, 1] + lever * (oz * nx - ox * nz) - wvy
+    vz = vel[i, 2] + lever * (ox * ny - oy * nx) - wvz
+    ti = mtype[i]
     fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
         delta, nx, ny, nz, vx, vy, vz, ox - wwx, oy - wwy, oz - wwz,
-        p.radius[i], p.mass[i], table[ti, mat, P_ESTAR], table[ti, mat, P_GSTAR], table[ti, mat, P_BETA],
-        table[ti, mat, P_MUS], table[ti, mat, P_MUR], rolling_model, dt, h)
-    acc[0] += fx
-    acc[1] += fy
-    acc[2] += fz
-    acc[3] += -lever * (ny * ftz - nz * fty) + mx
-    acc[4] += -lever * (nz * ftx - nx * ftz) + my
-    acc[5] += -lever * (nx * fty - ny * ftx) + mz
-    r = delta / p.radius[i]
-    if r > acc[6]:
-        acc[6] = r
-    return nnew + 1, used
+        radius[i], mass[i], table[ti, mat, P_ESTAR], table[ti, mat, P_GSTAR], table[ti, mat, P_BETA],
+        table[ti, mat, P_MUS], table[ti, mat, P_MUR], rolling_model, dt, new_hist, h)
+    tx = -lever * (ny * ftz - nz * fty) + mx
+    ty = -lever * (nz * ftx - nx * ftz) + my
+    tz = -lever * (nx * fty - ny * ftx) + mz
+    return nnew + 1, used, fx, fy, fz, tx, ty, tz, delta / radius[i]
 
 
 @njit(cache=True)
-def _wall_velocity(w, rot, cen, b, x, y, z):
-    ox, oy, oz = w.body_omega[b, 0], w.body_omega[b, 1], w.body_omega[b, 2]
+def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
+    """Velocity (m/s) of body b's material point at world position (x, y, z): v + ω × (p − c)."""
+    ox, oy, oz = body_omega[b, 0], body_omega[b, 1], body_omega[b, 2]
     rx, ry, rz = x - cen[b, 0], y - cen[b, 1], z - cen[b, 2]
-    return (w.body_vel[b, 0] + oy * rz - oz * ry,
-            w.body_vel[b, 1] + oz * rx - ox * rz,
-            w.body_vel[b, 2] + ox * ry - oy * rx)
+    return (body_vel[b, 0] + oy * rz - oz * ry,
+            body_vel[b, 1] + oz * rx - ox * rz,
+            body_vel[b, 2] + ox * ry - oy * rx)
 
 
 @njit(cache=True, parallel=True)
-def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, ovl, accbuf):
-    """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``."""
-    # numba loses writes made through namedtuple fields inside prange: use locals
-    vel, omega, force, torque = p.vel, p.omega, p.force, p.torque
+def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2):
+    """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
+
+    With ``drift`` also start the next step (half kick + drift, as :func:`kick_drift`) in the
+    same pass over memory, writing each particle's squared displacement since the list build
+    into ``disp2``."""
+    pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
+    radius, mass, inv_mass, inv_inertia, mtype, frozen = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype, p.frozen
+    row_ptr, trow_ptr, tpairs, touch, pf, pti, ptj, povl = (pl.row_ptr, pl.trow_ptr, pl.tpairs, pl.touch,
+                                                            pl.pf, pl.pti, pl.ptj, pl.povl)
+    old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
-    n = p.pos.shape[0]
-    rot, cen = body_transforms(w.body_c0, w.body_vel, w.body_omega, t)
-    n_planes = w.plane_body.shape[0]
-    n_cyl = w.cyl_body.shape[0]
-    n_mesh = w.mesh_body.shape[0]
+    body_c0, body_vel, body_omega = w.body_c0, w.body_vel, w.body_omega
+    plane_body, plane_point, plane_normal, plane_mat = w.plane_body, w.plane_point, w.plane_normal, w.plane_mat
+    cyl_body, cyl_point, cyl_axis, cyl_radius = w.cyl_body, w.cyl_point, w.cyl_axis, w.cyl_radius
+    cyl_inside, cyl_bounds, cyl_mat = w.cyl_inside, w.cyl_bounds, w.cyl_mat
+    mesh_body, mesh_mat, tris, tri_normal = w.mesh_body, w.mesh_mat, w.tris, w.tri_normal
+    tri_edge, tri_vert, edge_tris, vt_ptr, vt_idx = w.tri_edge, w.tri_vert, w.edge_tris, w.vt_ptr, w.vt_idx
+    grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris = (w.grid_lo, w.grid_h, w.grid_dims, w.grid_off,
+                                                                 w.cell_ptr, w.cell_tris)
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    n = pos.shape[0]
+    rot, cen = body_transforms(body_c0, body_vel, body_omega, t)
+    n_planes = plane_body.shape[0]
+    n_cyl = cyl_body.shape[0]
+    n_mesh = mesh_body.shape[0]
+    # planes and cylinders in the world frame at time t (a few numbers, once per step)
+    wplane = np.empty((n_planes, 6))
+    for k in range(n_planes):
+        b = plane_body[k]
+        px, py, pz = plane_point[k, 0] - body_c0[b, 0], plane_point[k, 1] - body_c0[b, 1], plane_point[k, 2] - body_c0[b, 2]
+        rx, ry, rz = rotate(rot, b, px, py, pz)
+        wplane[k, 0], wplane[k, 1], wplane[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
+        wplane[k, 3], wplane[k, 4], wplane[k, 5] = rotate(rot, b, plane_normal[k, 0], plane_normal[k, 1], plane_normal[k, 2])
+    wcyl = np.empty((n_cyl, 6))
+    for k in range(n_cyl):
+        b = cyl_body[k]
+        px, py, pz = cyl_point[k, 0] - body_c0[b, 0], cyl_point[k, 1] - body_c0[b, 1], cyl_point[k, 2] - body_c0[b, 2]
+        rx, ry, rz = rotate(rot, b, px, py, pz)
+        wcyl[k, 0], wcyl[k, 1], wcyl[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
+        wcyl[k, 3], wcyl[k, 4], wcyl[k, 5] = rotate(rot, b, cyl_axis[k, 0], cyl_axis[k, 1], cyl_axis[k, 2])
     for i in prange(n):
-        acc = accbuf[i]
-        m = p.mass[i]
-        acc[0] = m * gravity[0]
-        acc[1] = m * gravity[1]
-        acc[2] = m * gravity[2]
-        acc[3] = 0.0
-        acc[4] = 0.0
-        acc[5] = 0.0
+        m = mass[i]
+        fx, fy, fz = m * gx, m * gy, m * gz
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
         omax = 0.0
-        for q in range(pl.row_ptr[i], pl.row_ptr[i + 1]):
-            if pl.touch[q]:
-                for d in range(3):
-                    acc[d] += pl.pf[q, d]
-                    acc[3 + d] += pl.pti[q, d]
-                if pl.povl[q] > omax:
-                    omax = pl.povl[q]
-        for r in range(pl.trow_ptr[i], pl.trow_ptr[i + 1]):
-            q = pl.tpairs[r]
-            if pl.touch[q]:
-                for d in range(3):
-                    acc[d] -= pl.pf[q, d]
-                    acc[3 + d] += pl.ptj[q, d]
-                if pl.povl[q] > omax:
-                    omax = pl.povl[q]
-        acc[6] = omax
+        for q in range(row_ptr[i], row_ptr[i + 1]):
+            if touch[q]:
+                fx += pf[q, 0]
+                fy += pf[q, 1]
+                fz += pf[q, 2]
+                tx += pti[q, 0]
+                ty += pti[q, 1]
+                tz += pti[q, 2]
+                omax = max(omax, povl[q])
+        for r in range(trow_ptr[i], trow_ptr[i + 1]):
+            q = tpairs[r]
+            if touch[q]:
+                fx -= pf[q, 0]
+                fy -= pf[q, 1]
+                fz -= pf[q, 2]
+                tx += ptj[q, 0]
+                ty += ptj[q, 1]
+                tz += ptj[q, 2]
+                omax = max(omax, povl[q])
         nnew = 0
         used = 0
-        x, y, z = p.pos[i, 0], p.pos[i, 1], p.pos[i, 2]
-        rad = p.radius[i]
+        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+        rad = radius[i]
         # planes (one-sided: the normal points into the domain)
         for k in range(n_planes):
-            b = w.plane_body[k]
-            bx, by, bz = to_body(rot, cen, w.body_c0, b, x, y, z)
-            dist = ((bx - w.plane_point[k, 0]) * w.plane_normal[k, 0]
-                    + (by - w.plane_point[k, 1]) * w.plane_normal[k, 1]
-                    + (bz - w.plane_point[k, 2]) * w.plane_normal[k, 2])
+            nx, ny, nz = wplane[k, 3], wplane[k, 4], wplane[k, 5]
+            dist = (x - wplane[k, 0]) * nx + (y - wplane[k, 1]) * ny + (z - wplane[k, 2]) * nz
             if dist < rad and dist > -rad:
-                nx, ny, nz = rotate(rot, b, w.plane_normal[k, 0], w.plane_normal[k, 1], w.plane_normal[k, 2])
-                wvx, wvy, wvz = _wall_velocity(w, rot, cen, b, x - dist * nx, y - dist * ny, z - dist * nz)
-                nnew, used = _wall_contact(i, k, w.plane_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0),
-                                           wvx, wvy, wvz, w.body_omega[b, 0], w.body_omega[b, 1],
-                                           w.body_omega[b, 2], p, table, rolling_model, dt, wold, new_obj, new_normal, new_hist,
-                                           nnew, used, acc)
+                b = plane_body[k]
+                wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
+                                               z - dist * nz)
+                nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
+                    i, k, plane_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0), wvx, wvy, wvz,
+                    body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
+                    table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
+                    new_hist, nnew, used)
+                fx += ax
+                fy += ay
+                fz += az
+                tx += bx2
+                ty += by2
+                tz += bz2
+                omax = max(omax, o)
         # cylinders (inside or outside), optionally bounded along the axis
         for k in range(n_cyl):
-            b = w.cyl_body[k]
-            bx, by, bz = to_body(rot, cen, w.body_c0, b, x, y, z)
-            ux, uy, uz = w.cyl_axis[k, 0], w.cyl_axis[k, 1], w.cyl_axis[k, 2]
-            rx, ry, rz = bx - w.cyl_point[k, 0], by - w.cyl_point[k, 1], bz - w.cyl_point[k, 2]
+            b = cyl_body[k]
+            ux, uy, uz = wcyl[k, 3], wcyl[k, 4], wcyl[k, 5]
+            rx, ry, rz = x - wcyl[k, 0], y - wcyl[k, 1], z - wcyl[k, 2]
             s = rx * ux + ry * uy + rz * uz
-            if s < w.cyl_bounds[k, 0] or s > w.cyl_bounds[k, 1]:
+            if s < cyl_bounds[k, 0] or s > cyl_bounds[k, 1]:
                 continue
             rx -= s * ux
             ry -= s * uy
@@ -242,63 +286,102 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
             rho = math.sqrt(rx * rx + ry * ry + rz * rz)
             if rho == 0.0:
                 continue
-            if w.cyl_inside[k]:
-                dist = w.cyl_radius[k] - rho
+            if cyl_inside[k]:
+                dist = cyl_radius[k] - rho
                 sgn = -1.0
             else:
-                dist = rho - w.cyl_radius[k]
+                dist = rho - cyl_radius[k]
                 sgn = 1.0
             if dist < rad and dist > -rad:
-                nx, ny, nz = rotate(rot, b, sgn * rx / rho, sgn * ry / rho, sgn * rz / rho)
-                wvx, wvy, wvz = _wall_velocity(w, rot, cen, b, x - dist * nx, y - dist * ny, z - dist * nz)
-                nnew, used = _wall_contact(i, n_planes + k, w.cyl_mat[k], nx, ny, nz, rad - dist,
-                                           max(dist, 0.0), wvx, wvy, wvz, w.body_omega[b, 0],
-                                           w.body_omega[b, 1], w.body_omega[b, 2], p, table,
-                                           rolling_model, dt, wold, new_obj, new_normal, new_hist, nnew, used, acc)
+                nx, ny, nz = sgn * rx / rho, sgn * ry / rho, sgn * rz / rho
+                wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
+                                               z - dist * nz)
+                nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
+                    i, n_planes + k, cyl_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0), wvx, wvy, wvz,
+                    body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
+                    table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
+                    new_hist, nnew, used)
+                fx += ax
+                fy += ay
+                fz += az
+                tx += bx2
+                ty += by2
+                tz += bz2
+                omax = max(omax, o)
         # triangle meshes: static cell grid in each mesh's body frame
         for mm in range(n_mesh):
-            b = w.mesh_body[mm]
-            bx, by, bz = to_body(rot, cen, w.body_c0, b, x, y, z)
-            h = w.grid_h[mm]
-            cxi = int(math.floor((bx - w.grid_lo[mm, 0]) / h))
-            cyi = int(math.floor((by - w.grid_lo[mm, 1]) / h))
-            czi = int(math.floor((bz - w.grid_lo[mm, 2]) / h))
-            if (cxi < 0 or cyi < 0 or czi < 0 or cxi >= w.grid_dims[mm, 0]
-                    or cyi >= w.grid_dims[mm, 1] or czi >= w.grid_dims[mm, 2]):
+            b = mesh_body[mm]
+            bx, by, bz = to_body(rot, cen, body_c0, b, x, y, z)
+            h = grid_h[mm]
+            cxi = int(math.floor((bx - grid_lo[mm, 0]) / h))
+            cyi = int(math.floor((by - grid_lo[mm, 1]) / h))
+            czi = int(math.floor((bz - grid_lo[mm, 2]) / h))
+            if (cxi < 0 or cyi < 0 or czi < 0 or cxi >= grid_dims[mm, 0]
+                    or cyi >= grid_dims[mm, 1] or czi >= grid_dims[mm, 2]):
                 continue
-            cell = w.grid_off[mm] + (cxi * w.grid_dims[mm, 1] + cyi) * w.grid_dims[mm, 2] + czi
-            for q in range(w.cell_ptr[cell], w.cell_ptr[cell + 1]):
-                tt = w.cell_tris[q]
-                cpx, cpy, cpz, reg = closest_point_triangle(bx, by, bz, w.tris[tt])
+            cell = grid_off[mm] + (cxi * grid_dims[mm, 1] + cyi) * grid_dims[mm, 2] + czi
+            for q in range(cell_ptr[cell], cell_ptr[cell + 1]):
+                tt = cell_tris[q]
+                cpx, cpy, cpz, reg = closest_point_triangle(bx, by, bz, tris, tt)
                 ddx, ddy, ddz = bx - cpx, by - cpy, bz - cpz
                 dd2 = ddx * ddx + ddy * ddy + ddz * ddz
                 if dd2 >= rad * rad:
                     continue
-                if not accept_triangle_contact(tt, reg, bx, by, bz, rad, w.tris, w.tri_edge, w.tri_vert,
-                                               w.edge_tris, w.vt_ptr, w.vt_idx):
+                if not accept_triangle_contact(tt, reg, bx, by, bz, rad, tris, tri_edge, tri_vert,
+                                               edge_tris, vt_ptr, vt_idx):
                     continue
                 dist = math.sqrt(dd2)
                 if dist > 1e-12 * rad:
                     lnx, lny, lnz = ddx / dist, ddy / dist, ddz / dist
                 else:
-                    lnx, lny, lnz = w.tri_normal[tt, 0], w.tri_normal[tt, 1], w.tri_normal[tt, 2]
+                    lnx, lny, lnz = tri_normal[tt, 0], tri_normal[tt, 1], tri_normal[tt, 2]
                 nx, ny, nz = rotate(rot, b, lnx, lny, lnz)
-                wvx, wvy, wvz = _wall_velocity(w, rot, cen, b, x - dist * nx, y - dist * ny, z - dist * nz)
-                nnew, used = _wall_contact(i, n_planes + n_cyl + mm, w.mesh_mat[mm], nx, ny, nz,
-                                           rad - dist, dist, wvx, wvy, wvz, w.body_omega[b, 0],
-                                           w.body_omega[b, 1], w.body_omega[b, 2], p, table,
-                                           rolling_model, dt, wold, new_obj, new_normal, new_hist, nnew, used, acc)
+                wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
+                                               z - dist * nz)
+                nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
+                    i, n_planes + n_cyl + mm, mesh_mat[mm], nx, ny, nz, rad - dist, dist, wvx, wvy, wvz,
+                    body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
+                    table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
+                    new_hist, nnew, used)
+                fx += ax
+                fy += ay
+                fz += az
+                tx += bx2
+                ty += by2
+                tz += bz2
+                omax = max(omax, o)
         new_count[i] = nnew
-        for d in range(3):
-            force[i, d] = acc[d]
-            torque[i, d] = acc[3 + d]
-        ovl[i] = acc[6]
-        if kick and not p.frozen[i]:
-            im = p.inv_mass[i]
-            ii = p.inv_inertia[i]
+        force[i, 0] = fx
+        force[i, 1] = fy
+        force[i, 2] = fz
+        torque[i, 0] = tx
+        torque[i, 1] = ty
+        torque[i, 2] = tz
+        ovl[i] = omax
+        if frozen[i]:
+            continue
+        hm = 0.5 * dt * inv_mass[i]
+        hi = 0.5 * dt * inv_inertia[i]
+        if kick:
+            vel[i, 0] += hm * fx
+            vel[i, 1] += hm * fy
+            vel[i, 2] += hm * fz
+            omega[i, 0] += hi * tx
+            omega[i, 1] += hi * ty
+            omega[i, 2] += hi * tz
+        if drift:
+            vel[i, 0] += hm * fx
+            vel[i, 1] += hm * fy
+            vel[i, 2] += hm * fz
+            omega[i, 0] += hi * tx
+            omega[i, 1] += hi * ty
+            omega[i, 2] += hi * tz
+            ss = 0.0
             for d in range(3):
-                vel[i, d] += 0.5 * dt * acc[d] * im
-                omega[i, d] += 0.5 * dt * acc[3 + d] * ii
+                pos[i, d] += dt * vel[i, d]
+                u = pos[i, d] - pos0[i, d]
+                ss += u * u
+            disp2[i] = ss if ss == ss else np.inf
     return 0
 
 
@@ -318,36 +401,44 @@ def _rebuild(p, pl, skin, max_cells):
 
 
 @njit(cache=True)
-def max_overlap(ovl):
+def _max(a):
+    """Largest value of ``a`` (≥ 0), NaN if any is NaN."""
     m = 0.0
-    for i in range(ovl.shape[0]):
-        if ovl[i] > m or ovl[i] != ovl[i]:
-            m = ovl[i]
+    for i in range(a.shape[0]):
+        v = a[i]
+        if v != v:
+            return v
+        if v > m:
+            m = v
     return m
 
 
 @njit(cache=True)
 def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
-            overlap_limit, check_every, need_forces, ovl, accbuf):
+            overlap_limit, check_every, need_forces, ovl):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
     Returns ``(status, steps_done, t, pl, wa, wb)``: ``status`` is STATUS_OK, STATUS_NAN or
     STATUS_OVERLAP (an overlap beyond ``overlap_limit`` × radius); ``pl`` the current pair
-    list and ``wa`` the current wall-contact slots (``wb`` the spare buffer).
+    list and ``wa`` the current wall-contact slots (``wb`` the spare buffer). On return all
+    particles are at a full step (positions, velocities and forces consistent).
     """
     t = t0
     status = STATUS_OK
+    n = p.pos.shape[0]
+    disp2 = np.zeros(n)
     if need_forces:
         pair_forces(p, pl, table, rolling_model, dt)
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, ovl, accbuf)
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2)
         wa, wb = wb, wa
     half_skin2 = 0.25 * skin * skin
     done = 0
+    if nsteps > 0:
+        dmax = kick_drift(p, dt)
     for s in range(nsteps):
-        disp2 = kick_drift(p, dt)
         t = t0 + (s + 1) * dt
-        if disp2 > half_skin2:
-            if not math.isfinite(disp2):
+        if dmax > half_skin2:
+            if not math.isfinite(dmax):
                 status = STATUS_NAN
                 break
             row_ptr, cols, trow_ptr, tpairs, hist, touch = _rebuild(p, pl, skin, max_cells)
@@ -355,11 +446,14 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
             pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 3)),
                           np.zeros((npairs, 3)), np.zeros((npairs, 3)), np.zeros(npairs))
         pair_forces(p, pl, table, rolling_model, dt)
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, ovl, accbuf)
+        more = s + 1 < nsteps
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2)
         wa, wb = wb, wa
         done = s + 1
+        if more:
+            dmax = _max(disp2)
         if done % check_every == 0 or done == nsteps:
-            mo = max_overlap(ovl)
+            mo = _max(ovl)
             if not (mo <= overlap_limit):
                 status = STATUS_NAN if mo != mo else STATUS_OVERLAP
                 break

@@ -8,6 +8,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from . import engine
@@ -16,6 +17,9 @@ from .geometry.mesh import MeshTopology
 from .materials import Interaction, Material, MaterialTable, rayleigh_time
 from .state import ParticleArrays, PairList, empty_pair_list, empty_wall_slots
 from .walls import Cylinder, Mesh, Motion, Plane, pack_walls, unit3, vec3
+
+
+SMALL_SYSTEM = 2000  # particles below which a run uses one thread
 
 
 class SimulationError(RuntimeError):
@@ -398,11 +402,18 @@ class Simulation:
     def _advance(self, k: int) -> None:
         a, b = self._slots
         ovl = np.zeros(self.n_particles)
-        acc = np.zeros((self.n_particles, 7))
-        status, done, t, pl, a, b = engine.advance(
-            k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
-            ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
-            self.overlap_limit, 64, self._need_forces, ovl, acc)
+        # a parallel region costs a few µs and far more when the cores are shared: small
+        # systems run on one thread (same numbers: the kernels do not depend on threads)
+        threads = numba.get_num_threads()
+        if self.n_particles < SMALL_SYSTEM:
+            numba.set_num_threads(1)
+        try:
+            status, done, t, pl, a, b = engine.advance(
+                k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
+                ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
+                self.overlap_limit, 64, self._need_forces, ovl)
+        finally:
+            numba.set_num_threads(threads)
         self._pl = pl
         self._slots = (a, b)
         self._need_forces = False

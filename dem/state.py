@@ -23,7 +23,8 @@ PairList = namedtuple(
 PairList.__doc__ = """Half Verlet list (CSR) with per-pair history and force buffers."""
 
 WallSlots = namedtuple("WallSlots", ["obj", "normal", "hist", "count"])
-WallSlots.__doc__ = """Per-particle wall contacts: wall object id, world normal, 6-double history."""
+WallSlots.__doc__ = """Per-particle wall contacts, K slots per particle stored in rows i*K + k:
+wall object id, world normal, 6-double history; ``count`` (N) slots in use."""
 
 WallArrays = namedtuple(
     "WallArrays",
@@ -46,5 +47,5 @@ def empty_pair_list(n: int) -> PairList:
 
 def empty_wall_slots(n: int, k: int) -> WallSlots:
     """Wall-contact slots for ``n`` particles with room for ``k`` contacts each."""
-    return WallSlots(np.full((n, k), -1, np.int64), np.zeros((n, k, 3)), np.zeros((n, k, HISTORY_SIZE)),
+    return WallSlots(np.full(n * k, -1, np.int64), np.zeros((n * k, 3)), np.zeros((n * k, HISTORY_SIZE)),
                      np.zeros(n, np.int64))

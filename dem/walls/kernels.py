@@ -76,30 +76,30 @@ def rotate(rot, b, x, y, z):
 
 
 @njit(cache=True)
-def closest_point_triangle(px, py, pz, tri):
-    """Closest point on triangle ``tri`` (3,3) to p, and its region (Ericson 2005, §5.1.5)."""
-    ax, ay, az = tri[0, 0], tri[0, 1], tri[0, 2]
-    abx, aby, abz = tri[1, 0] - ax, tri[1, 1] - ay, tri[1, 2] - az
-    acx, acy, acz = tri[2, 0] - ax, tri[2, 1] - ay, tri[2, 2] - az
+def closest_point_triangle(px, py, pz, tris, t):
+    """Closest point on triangle ``tris[t]`` (3,3) to p, and its region (Ericson 2005, §5.1.5)."""
+    ax, ay, az = tris[t, 0, 0], tris[t, 0, 1], tris[t, 0, 2]
+    abx, aby, abz = tris[t, 1, 0] - ax, tris[t, 1, 1] - ay, tris[t, 1, 2] - az
+    acx, acy, acz = tris[t, 2, 0] - ax, tris[t, 2, 1] - ay, tris[t, 2, 2] - az
     apx, apy, apz = px - ax, py - ay, pz - az
     d1 = abx * apx + aby * apy + abz * apz
     d2 = acx * apx + acy * apy + acz * apz
     if d1 <= 0.0 and d2 <= 0.0:
         return ax, ay, az, REGION_VERT0
-    bpx, bpy, bpz = px - tri[1, 0], py - tri[1, 1], pz - tri[1, 2]
+    bpx, bpy, bpz = px - tris[t, 1, 0], py - tris[t, 1, 1], pz - tris[t, 1, 2]
     d3 = abx * bpx + aby * bpy + abz * bpz
     d4 = acx * bpx + acy * bpy + acz * bpz
     if d3 >= 0.0 and d4 <= d3:
-        return tri[1, 0], tri[1, 1], tri[1, 2], REGION_VERT1
+        return tris[t, 1, 0], tris[t, 1, 1], tris[t, 1, 2], REGION_VERT1
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         v = d1 / (d1 - d3)
         return ax + v * abx, ay + v * aby, az + v * abz, REGION_EDGE0
-    cpx, cpy, cpz = px - tri[2, 0], py - tri[2, 1], pz - tri[2, 2]
+    cpx, cpy, cpz = px - tris[t, 2, 0], py - tris[t, 2, 1], pz - tris[t, 2, 2]
     d5 = abx * cpx + aby * cpy + abz * cpz
     d6 = acx * cpx + acy * cpy + acz * cpz
     if d6 >= 0.0 and d5 <= d6:
-        return tri[2, 0], tri[2, 1], tri[2, 2], REGION_VERT2
+        return tris[t, 2, 0], tris[t, 2, 1], tris[t, 2, 2], REGION_VERT2
     vb = d5 * d2 - d1 * d6
     if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
         w = d2 / (d2 - d6)
@@ -107,8 +107,8 @@ def closest_point_triangle(px, py, pz, tri):
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        bx, by, bz = tri[1, 0], tri[1, 1], tri[1, 2]
-        return bx + w * (tri[2, 0] - bx), by + w * (tri[2, 1] - by), bz + w * (tri[2, 2] - bz), REGION_EDGE1
+        bx, by, bz = tris[t, 1, 0], tris[t, 1, 1], tris[t, 1, 2]
+        return bx + w * (tris[t, 2, 0] - bx), by + w * (tris[t, 2, 1] - by), bz + w * (tris[t, 2, 2] - bz), REGION_EDGE1
     denom = 1.0 / (va + vb + vc)
     v = vb * denom
     w = vc * denom
@@ -116,9 +116,9 @@ def closest_point_triangle(px, py, pz, tri):
 
 
 @njit(cache=True)
-def triangle_region(px, py, pz, tri, radius):
-    """Region of the closest point if triangle is within ``radius`` of p, else −1."""
-    cx, cy, cz, reg = closest_point_triangle(px, py, pz, tri)
+def triangle_region(px, py, pz, tris, t, radius):
+    """Region of the closest point if triangle ``t`` is within ``radius`` of p, else −1."""
+    cx, cy, cz, reg = closest_point_triangle(px, py, pz, tris, t)
     dx, dy, dz = px - cx, py - cy, pz - cz
     if dx * dx + dy * dy + dz * dz < radius * radius:
         return reg
@@ -144,7 +144,7 @@ def accept_triangle_contact(t, reg, px, py, pz, radius, tris, tri_edge, tri_vert
             o = edge_tris[e, s]
             if o < 0 or o == t:
                 continue
-            oreg = triangle_region(px, py, pz, tris[o], radius)
+            oreg = triangle_region(px, py, pz, tris, o, radius)
             if oreg == REGION_FACE:
                 return False
             if oreg >= REGION_EDGE0 and oreg <= REGION_EDGE2 and tri_edge[o, oreg - 1] == e and o < t:
@@ -155,7 +155,7 @@ def accept_triangle_contact(t, reg, px, py, pz, radius, tris, tri_edge, tri_vert
         o = vt_idx[q]
         if o == t:
             continue
-        oreg = triangle_region(px, py, pz, tris[o], radius)
+        oreg = triangle_region(px, py, pz, tris, o, radius)
         if oreg < 0:
             continue
         if oreg <= REGION_EDGE2:
