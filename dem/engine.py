@@ -155,10 +155,10 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy
     new_normal[h, 1] = ny
     new_normal[h, 2] = nz
     ox, oy, oz = omega[i, 0], omega[i, 1], omega[i, 2]
-    # particle surface velocity at the contact point (at −lever·n from the centre) minus wall velocity
-    vx = vel[i, 0] + lever * (oy * nz - oz * ny) - wvx
-    vy = vel[i, 1] + lever * (oz * nx - ox * nz) - wvy
-    vz = vel[i, 2] + lever * (ox * ny - oy * nx) - wvz
+    # particle surface velocity at the contact point, v + ω × (−lever·n), minus wall velocity
+    vx = vel[i, 0] - lever * (oy * nz - oz * ny) - wvx
+    vy = vel[i, 1] - lever * (oz * nx - ox * nz) - wvy
+    vz = vel[i, 2] - lever * (ox * ny - oy * nx) - wvz
     ti = mtype[i]
     fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
         delta, nx, ny, nz, vx, vy, vz, ox - wwx, oy - wwy, oz - wwz,

@@ -441,7 +441,7 @@ class Simulation:
         files = []
         name = f"particles_{frame:05d}.vtp"
         vtk.write_particles(d / name, p.pos, p.radius, {
-            "radius": p.radius, "velocity": p.vel, "angular_velocity": p.omega,
+            "velocity": p.vel, "angular_velocity": p.omega,
             "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64)})
         files.append(name)
         for k, w in enumerate(self.walls):
