@@ -57,18 +57,30 @@ def kick_drift(p, dt):
 
 
 @njit(cache=True, parallel=True)
-def pair_forces(p, pl, table, rolling_model, dt):
-    """Hertz–Mindlin forces of every listed pair into ``pl.pf`` (on i), ``pl.pti``/``pl.ptj`` (torques)."""
+def pair_forces(p, pl, table, rolling_model, dt, isum):
+    """Hertz–Mindlin forces of every listed pair.
+
+    The *i* side (the row owner) is summed straight into ``isum[i]`` (force, torque, largest
+    relative overlap); the *j* side goes to the per-pair buffers ``pl.pf`` (force on i, so −pf
+    on j), ``pl.ptj`` (torque on j) and ``pl.povl``, gathered by :func:`particle_forces`.
+    """
     # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
     # made through namedtuple fields inside prange, and views/field reads in the loop body
     # would cost atomic reference counts shared by all threads.
     pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
     row_ptr, cols = pl.row_ptr, pl.cols
-    hist, touch, pf, pti, ptj, povl = pl.hist, pl.touch, pl.pf, pl.pti, pl.ptj, pl.povl
+    hist, touch, pf, ptj, povl = pl.hist, pl.touch, pl.pf, pl.ptj, pl.povl
     n = pos.shape[0]
     for i in prange(n):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         ri = radius[i]
+        sfx = 0.0
+        sfy = 0.0
+        sfz = 0.0
+        stx = 0.0
+        sty = 0.0
+        stz = 0.0
+        somax = 0.0
         for q in range(row_ptr[i], row_ptr[i + 1]):
             j = cols[q]
             dx = xi - pos[j, 0]
@@ -111,13 +123,25 @@ def pair_forces(p, pl, table, rolling_model, dt):
             qx = ny * ftz - nz * fty
             qy = nz * ftx - nx * ftz
             qz = nx * fty - ny * ftx
-            pti[q, 0] = -ai * qx + mx
-            pti[q, 1] = -ai * qy + my
-            pti[q, 2] = -ai * qz + mz
+            sfx += fx
+            sfy += fy
+            sfz += fz
+            stx += -ai * qx + mx
+            sty += -ai * qy + my
+            stz += -ai * qz + mz
             ptj[q, 0] = -aj * qx - mx
             ptj[q, 1] = -aj * qy - my
             ptj[q, 2] = -aj * qz - mz
-            povl[q] = delta / min(ri, radius[j])
+            o = delta / min(ri, radius[j])
+            povl[q] = o
+            somax = max(somax, o)
+        isum[i, 0] = sfx
+        isum[i, 1] = sfy
+        isum[i, 2] = sfz
+        isum[i, 3] = stx
+        isum[i, 4] = sty
+        isum[i, 5] = stz
+        isum[i, 6] = somax
     return 0
 
 
@@ -181,7 +205,7 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
 
 
 @njit(cache=True, parallel=True)
-def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2):
+def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2, isum):
     """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
 
     With ``drift`` also start the next step (half kick + drift, as :func:`kick_drift`) in the
@@ -189,8 +213,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
     into ``disp2``."""
     pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
     radius, mass, inv_mass, inv_inertia, mtype, frozen = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype, p.frozen
-    row_ptr, trow_ptr, tpairs, touch, pf, pti, ptj, povl = (pl.row_ptr, pl.trow_ptr, pl.tpairs, pl.touch,
-                                                            pl.pf, pl.pti, pl.ptj, pl.povl)
+    trow_ptr, tpairs, touch, pf, ptj, povl = pl.trow_ptr, pl.tpairs, pl.touch, pl.pf, pl.ptj, pl.povl
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
     body_c0, body_vel, body_omega = w.body_c0, w.body_vel, w.body_omega
@@ -224,20 +247,13 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         wcyl[k, 3], wcyl[k, 4], wcyl[k, 5] = rotate(rot, b, cyl_axis[k, 0], cyl_axis[k, 1], cyl_axis[k, 2])
     for i in prange(n):
         m = mass[i]
-        fx, fy, fz = m * gx, m * gy, m * gz
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        omax = 0.0
-        for q in range(row_ptr[i], row_ptr[i + 1]):
-            if touch[q]:
-                fx += pf[q, 0]
-                fy += pf[q, 1]
-                fz += pf[q, 2]
-                tx += pti[q, 0]
-                ty += pti[q, 1]
-                tz += pti[q, 2]
-                omax = max(omax, povl[q])
+        fx = m * gx + isum[i, 0]
+        fy = m * gy + isum[i, 1]
+        fz = m * gz + isum[i, 2]
+        tx = isum[i, 3]
+        ty = isum[i, 4]
+        tz = isum[i, 5]
+        omax = isum[i, 6]
         for r in range(trow_ptr[i], trow_ptr[i + 1]):
             q = tpairs[r]
             if touch[q]:
@@ -427,9 +443,10 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
     status = STATUS_OK
     n = p.pos.shape[0]
     disp2 = np.zeros(n)
+    isum = np.zeros((n, 7))
     if need_forces:
-        pair_forces(p, pl, table, rolling_model, dt)
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2)
+        pair_forces(p, pl, table, rolling_model, dt, isum)
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2, isum)
         wa, wb = wb, wa
     half_skin2 = 0.25 * skin * skin
     done = 0
@@ -444,10 +461,10 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
             row_ptr, cols, trow_ptr, tpairs, hist, touch = _rebuild(p, pl, skin, max_cells)
             npairs = cols.shape[0]
             pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 3)),
-                          np.zeros((npairs, 3)), np.zeros((npairs, 3)), np.zeros(npairs))
-        pair_forces(p, pl, table, rolling_model, dt)
+                          np.zeros((npairs, 3)), np.zeros(npairs))
+        pair_forces(p, pl, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2)
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum)
         wa, wb = wb, wa
         done = s + 1
         if more:

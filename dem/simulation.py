@@ -319,7 +319,7 @@ class Simulation:
             row_ptr, cols, trow_ptr, tpairs, hist, touch = engine._rebuild(p, self._pl, self.skin, self._max_cells())
             n = cols.shape[0]
             self._pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((n, 3)),
-                                np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
+                                np.zeros((n, 3)), np.zeros(n))
             self._need_rebuild = False
 
     def _max_cells(self) -> int:
