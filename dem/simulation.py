@@ -381,10 +381,10 @@ class Simulation:
 
             bar = tqdm(total=steps, unit="step", desc="DEM", leave=False)
         done = 0
-        first_call = self._need_forces
         try:
-            if steps == 0 and first_call:
+            if self._need_forces:
                 self._advance(0)
+                self._check_start_overlaps()
             while done < steps:
                 k = min(chunk, steps - done)
                 self._advance(k)
@@ -398,6 +398,18 @@ class Simulation:
             if bar is not None:
                 bar.close()
         return self
+
+    def _check_start_overlaps(self) -> None:
+        """Particles that start deeply overlapping each other or a wall are a clear error."""
+        ovl = self._ovl
+        bad = ~(ovl <= self.overlap_limit)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            self._need_forces = True  # check again next time
+            raise ValueError(
+                f"particle {i} at {self._p.pos[i].tolist()} starts overlapping a neighbour or a wall by "
+                f"{ovl[i]:.3g} × its radius (allowed up to overlap_limit = {self.overlap_limit}); "
+                f"{int(bad.sum())} particles in all — move them apart before running")
 
     def _advance(self, k: int) -> None:
         a, b = self._slots
@@ -416,6 +428,7 @@ class Simulation:
             numba.set_num_threads(threads)
         self._pl = pl
         self._slots = (a, b)
+        self._ovl = ovl
         self._need_forces = False
         self._steps += done
         self._time = t
