@@ -195,6 +195,13 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy
 
 
 @njit(cache=True)
+def _store_count(count, i, value):
+    """count[i] = value. Written through a call: numba (0.68) drops this store when it is
+    made directly in the body of the prange loop of :func:`particle_forces`."""
+    count[i] = value
+
+
+@njit(cache=True)
 def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
     """Velocity (m/s) of body b's material point at world position (x, y, z): v + ω × (p − c)."""
     ox, oy, oz = body_omega[b, 0], body_omega[b, 1], body_omega[b, 2]
@@ -366,7 +373,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 ty += by2
                 tz += bz2
                 omax = max(omax, o)
-        new_count[i] = nnew
+        _store_count(new_count, i, nnew)
         force[i, 0] = fx
         force[i, 1] = fy
         force[i, 2] = fz

@@ -1,0 +1,633 @@
+"""The shearer scene configuration: every dimension of drum, coal wall, conveyor and arm.
+
+A config is a frozen tree of dataclasses, resolved from a named preset plus overrides with
+dotted keys (``drum.barrel_ratio=0.6``) and validated as a whole before anything is built:
+every error names the key and the allowed range.
+
+Units: SI (m, s, kg, deg for angles) except where the key says otherwise, following mining
+practice: ``drum.rpm`` (rev/min) and ``haulage_speed`` (m/min). Derived SI values are
+properties (:attr:`DrumConfig.omega` rad/s, :attr:`ShearerConfig.haulage_velocity` m/s).
+
+Coordinates (DESIGN §3): x = haulage direction along the face (+x), y = drum axis pointing
+into the coal (face at y = 0, end plate at y = B), z up, floor at z = 0, conveyor on the
+−y side. At t = 0 the drum axis passes through x = 0.
+
+>>> from dem.shearer.config import resolve
+>>> cfg = resolve("paper", {"drum.barrel_ratio": 0.6}, loading_mode="pushing")
+>>> round(cfg.drum.barrel_diameter, 3)
+0.54
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "LOADING_MODES",
+    "PRESETS",
+    "ConfigError",
+    "DrumConfig",
+    "PicksConfig",
+    "CoalWallConfig",
+    "ConveyorConfig",
+    "RangingArmConfig",
+    "FloorConfig",
+    "MeshConfig",
+    "ZonesConfig",
+    "MetricsConfig",
+    "RunConfig",
+    "ShearerConfig",
+    "resolve",
+    "parse_set",
+    "allowed_keys",
+]
+
+LOADING_MODES = ("ejection", "pushing")
+
+
+class ConfigError(ValueError):
+    """A shearer config value is unknown, of the wrong type, or outside its allowed range."""
+
+
+# --------------------------------------------------------------------------- sections
+
+
+@dataclass(frozen=True)
+class DrumConfig:
+    """The cutting drum (m unless stated)."""
+
+    vane_diameter: float = 0.90  # Dy: outer diameter of the helical vanes (blade tips)
+    width: float = 0.90  # B: drum width = web depth, face end (y = 0) to end plate outer face
+    barrel_ratio: float = 0.50  # Dg/Dy: barrel (hub) diameter over vane diameter
+    helical_angle: float = 15.0  # alpha, deg, from the plane perpendicular to the axis, at Dy
+    n_vanes: int = 3  # Z
+    vane_thickness: float = 0.030  # normal thickness of a vane plate
+    end_plate_thickness: float = 0.040  # end plate (deep end, y = B) thickness; its diameter is Dy
+    rpm: float = 45.0  # rev/min; the sense of rotation follows loading_mode
+    min_vane_height: float = 0.020  # smallest allowed (Dy - Dg)/2
+    floor_clearance: float = 0.010  # lowest pick tip above the floor
+    start_embedment: float = 0.0  # how far the cutting circle reaches into the wall at t = 0
+
+    @property
+    def barrel_diameter(self) -> float:
+        """Dg = barrel_ratio·Dy, m."""
+        return self.barrel_ratio * self.vane_diameter
+
+    @property
+    def vane_height(self) -> float:
+        """Radial height of a vane, (Dy − Dg)/2, m."""
+        return 0.5 * (self.vane_diameter - self.barrel_diameter)
+
+    @property
+    def lead(self) -> float:
+        """Lead S = π·Dy·tan α: axial advance of one vane per turn, m."""
+        return math.pi * self.vane_diameter * math.tan(math.radians(self.helical_angle))
+
+    @property
+    def axial_pitch(self) -> float:
+        """S/Z: axial distance between adjacent vanes (centre lines, at fixed angle), m."""
+        return self.lead / self.n_vanes
+
+    @property
+    def hub_helix_angle(self) -> float:
+        """Helix angle at the barrel, deg: tan β_g = S/(π·Dg) = tan α/(Dg/Dy) (steepest)."""
+        return math.degrees(math.atan(self.lead / (math.pi * self.barrel_diameter)))
+
+    def vane_clearance(self, radius: float | None = None) -> float:
+        """Clear gap between adjacent vanes measured normal to them at ``radius`` (m;
+        default the barrel, where it is smallest): (S/Z)·cos β(r) − t, tan β(r) = S/(2πr)."""
+        r = 0.5 * self.barrel_diameter if radius is None else radius
+        cos_b = 2 * math.pi * r / math.hypot(2 * math.pi * r, self.lead)
+        return self.axial_pitch * cos_b - self.vane_thickness
+
+    @property
+    def omega(self) -> float:
+        """Magnitude of the angular velocity, rad/s (its sign: geometry.rotation_sign)."""
+        return self.rpm * 2.0 * math.pi / 60.0
+
+
+@dataclass(frozen=True)
+class PicksConfig:
+    """Picks: tapered square-section bits, radial, on the vane tips and the end plate rim."""
+
+    per_vane: int = 6  # picks along each vane tip
+    end_plate: int = 8  # picks around the end plate rim
+    protrusion: float = 0.060  # pick tip beyond the vane tip (radial), m
+    size: float = 0.030  # side of the square pick base, m
+    tip_ratio: float = 0.4  # side of the tip / side of the base
+
+
+@dataclass(frozen=True)
+class CoalWallConfig:
+    """The coal wall box ahead of the drum (the bonded wall itself: issue 3)."""
+
+    length: float = 2.5  # along x (haulage), m
+    depth: float = 0.9  # along y (web depth), from the face y = 0, m
+    height: float = 1.05  # along z, from the floor, m
+
+
+@dataclass(frozen=True)
+class ConveyorConfig:
+    """Armoured face conveyor along x on the −y side (m)."""
+
+    gap: float = 0.10  # face (y = 0) to the outer face of the near sidewall (y = −gap)
+    width: float = 0.70  # outer width, near sidewall to far sidewall
+    pan_height: float = 0.10  # top of the pan (the groove floor) above the floor
+    pan_thickness: float = 0.020
+    sidewall_height: float = 0.25  # near (face-side) sidewall top above the floor
+    far_sidewall_height: float = 0.45  # far (spill plate) sidewall top above the floor
+    sidewall_thickness: float = 0.020
+
+
+@dataclass(frozen=True)
+class RangingArmConfig:
+    """Ranging arm: a box beside the drum's face end (y < 0), behind the axis (m)."""
+
+    length: float = 1.2  # from the drum axis back along −x
+    thickness: float = 0.20  # along y
+    height: float = 0.30  # along z, centred on the drum axis
+    clearance: float = 0.010  # between the arm (y = −clearance) and the drum face end (y = 0)
+    hauls: bool = True  # the arm carries the drum: it moves with the haulage (no rotation)
+
+
+@dataclass(frozen=True)
+class FloorConfig:
+    """Floor plane z = 0 (m)."""
+
+    margin: float = 0.30  # extent beyond the other parts on every side
+
+
+@dataclass(frozen=True)
+class MeshConfig:
+    """Mesh resolution."""
+
+    segments_per_turn: int = 96  # vane segments per 2π of wrap
+    vane_radial_divisions: int = 2  # between barrel and vane tip
+    barrel_segments: int = 48  # around the barrel
+    end_plate_segments: int = 64  # around the end plate
+    floor_tile: float = 0.25  # floor triangle pairs of about this size, m
+
+
+@dataclass(frozen=True)
+class ZonesConfig:
+    """Zones for the loading metrics (DESIGN §4)."""
+
+    conveyor_height: float = 0.45  # top of the conveyor zone above the floor, m
+    n_sections: int = 6  # web-depth sections of the wall (paper: 6 × 150 mm)
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """Metric settings (s, kg/m³)."""
+
+    steady_window_start: float = 5.0
+    steady_window_end: float = 10.0
+    bulk_density: float = 850.0  # rho_bulk of loose coal for the filling rate (seed Eq. 3)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Run settings that the scene needs to check (the wall must last the run)."""
+
+    duration: float = 10.0  # simulated time, s
+
+
+@dataclass(frozen=True)
+class ShearerConfig:
+    """The whole resolved scene config (frozen; :meth:`to_dict` is JSON-serialisable)."""
+
+    preset: str = "paper"
+    loading_mode: str = "ejection"  # "ejection" | "pushing" (see geometry.rotation_sign)
+    haulage_speed: float = 1.65  # m/min along +x
+    drum: DrumConfig = field(default_factory=DrumConfig)
+    picks: PicksConfig = field(default_factory=PicksConfig)
+    coal_wall: CoalWallConfig = field(default_factory=CoalWallConfig)
+    conveyor: ConveyorConfig = field(default_factory=ConveyorConfig)
+    ranging_arm: RangingArmConfig = field(default_factory=RangingArmConfig)
+    floor: FloorConfig = field(default_factory=FloorConfig)
+    mesh: MeshConfig = field(default_factory=MeshConfig)
+    zones: ZonesConfig = field(default_factory=ZonesConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    # ---------------------------------------------------------------- layout (m)
+    @property
+    def haulage_velocity(self) -> float:
+        """Haulage speed in m/s (along +x)."""
+        return self.haulage_speed / 60.0
+
+    @property
+    def cutting_radius(self) -> float:
+        """Radius of the pick-tip circle, Dy/2 + protrusion, m."""
+        return 0.5 * self.drum.vane_diameter + self.picks.protrusion
+
+    @property
+    def drum_center(self) -> tuple[float, float, float]:
+        """Centre of the drum at t = 0: on its axis, at mid-width, m."""
+        return (0.0, 0.5 * self.drum.width, self.cutting_radius + self.drum.floor_clearance)
+
+    @property
+    def coal_wall_bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(lo, hi) corners of the coal wall box, m; it starts where the cutting circle,
+        less ``drum.start_embedment``, reaches."""
+        x0 = self.cutting_radius - self.drum.start_embedment
+        w = self.coal_wall
+        return (x0, 0.0, 0.0), (x0 + w.length, w.depth, w.height)
+
+    # ---------------------------------------------------------------- (de)serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict (JSON-serialisable)."""
+        return dataclasses.asdict(self)
+
+    def to_json(self, **kw: Any) -> str:
+        return json.dumps(self.to_dict(), **kw)
+
+    def flat(self) -> dict[str, Any]:
+        """``{dotted key: value}`` of every value."""
+        return _flatten(self.to_dict())
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "ShearerConfig":
+        """Rebuild (and validate) a config from :meth:`to_dict` output."""
+        flat = _flatten(data)
+        preset = flat.pop("preset", "paper")
+        return resolve(preset, flat)
+
+    def replace(self, overrides: Mapping[str, Any] | Iterable[str]) -> "ShearerConfig":
+        """A new validated config with ``overrides`` applied on top of this one."""
+        return _apply(self, _normalise_overrides(overrides))
+
+
+# --------------------------------------------------------------------------- presets
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # scaled-down drum: seconds of compute, for tests and CI
+    "smoke": {
+        "haulage_speed": 1.65,
+        "drum": dict(vane_diameter=0.30, width=0.15, barrel_ratio=0.5, helical_angle=15.0, n_vanes=3,
+                     vane_thickness=0.010, end_plate_thickness=0.012, rpm=45.0, min_vane_height=0.010,
+                     floor_clearance=0.005, start_embedment=0.08),
+        "picks": dict(per_vane=2, end_plate=4, protrusion=0.020, size=0.012, tip_ratio=0.4),
+        "coal_wall": dict(length=0.60, depth=0.15, height=0.36),
+        "conveyor": dict(gap=0.05, width=0.20, pan_height=0.03, pan_thickness=0.008, sidewall_height=0.08,
+                         far_sidewall_height=0.15, sidewall_thickness=0.008),
+        "ranging_arm": dict(length=0.35, thickness=0.06, height=0.08, clearance=0.005),
+        "floor": dict(margin=0.10),
+        "mesh": dict(segments_per_turn=48, vane_radial_divisions=1, barrel_segments=24,
+                     end_plate_segments=32, floor_tile=0.10),
+        "zones": dict(conveyor_height=0.15, n_sections=6),
+        "metrics": dict(steady_window_start=0.5, steady_window_end=1.0, bulk_density=850.0),
+        "run": dict(duration=1.0),
+    },
+    # the seed's 1:2 test bench: Dy 0.42 m, width 0.45 m, hub 0.15–0.24 m, 45 rpm, 1 m/min
+    "lab": {
+        "haulage_speed": 1.0,
+        "drum": dict(vane_diameter=0.42, width=0.45, barrel_ratio=0.5, helical_angle=15.0, n_vanes=3,
+                     vane_thickness=0.015, end_plate_thickness=0.020, rpm=45.0, min_vane_height=0.010,
+                     floor_clearance=0.005, start_embedment=0.0),
+        "picks": dict(per_vane=4, end_plate=6, protrusion=0.030, size=0.015, tip_ratio=0.4),
+        "coal_wall": dict(length=1.25, depth=0.45, height=0.525),
+        "conveyor": dict(gap=0.05, width=0.35, pan_height=0.05, pan_thickness=0.010, sidewall_height=0.125,
+                         far_sidewall_height=0.225, sidewall_thickness=0.010),
+        "ranging_arm": dict(length=0.60, thickness=0.10, height=0.15, clearance=0.005),
+        "floor": dict(margin=0.15),
+        "mesh": dict(segments_per_turn=72, vane_radial_divisions=2, barrel_segments=36,
+                     end_plate_segments=48, floor_tile=0.15),
+        "zones": dict(conveyor_height=0.225, n_sections=6),
+        "metrics": dict(steady_window_start=3.0, steady_window_end=6.0, bulk_density=850.0),
+        "run": dict(duration=6.0),
+    },
+    # full scale (DESIGN §4): the dataclass defaults
+    "paper": {},
+}
+
+
+# --------------------------------------------------------------------------- rules
+
+# key -> (lo, hi, lo_inclusive, hi_inclusive); None = unbounded
+_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
+    "haulage_speed": (0.0, None, True, False),
+    "drum.vane_diameter": (0.0, None, False, False),
+    "drum.width": (0.0, None, False, False),
+    "drum.barrel_ratio": (0.0, 1.0, False, False),
+    "drum.helical_angle": (0.0, 60.0, False, False),
+    "drum.n_vanes": (2, 4, True, True),
+    "drum.vane_thickness": (0.0, None, False, False),
+    "drum.end_plate_thickness": (0.0, None, False, False),
+    "drum.rpm": (0.0, None, False, False),
+    "drum.min_vane_height": (0.0, None, False, False),
+    "drum.floor_clearance": (0.0, None, True, False),
+    "drum.start_embedment": (0.0, None, True, False),
+    "picks.per_vane": (0, None, True, False),
+    "picks.end_plate": (0, None, True, False),
+    "picks.protrusion": (0.0, None, False, False),
+    "picks.size": (0.0, None, False, False),
+    "picks.tip_ratio": (0.0, 1.0, False, True),
+    "coal_wall.length": (0.0, None, False, False),
+    "coal_wall.depth": (0.0, None, False, False),
+    "coal_wall.height": (0.0, None, False, False),
+    "conveyor.gap": (0.0, None, False, False),
+    "conveyor.width": (0.0, None, False, False),
+    "conveyor.pan_height": (0.0, None, False, False),
+    "conveyor.pan_thickness": (0.0, None, False, False),
+    "conveyor.sidewall_height": (0.0, None, False, False),
+    "conveyor.far_sidewall_height": (0.0, None, False, False),
+    "conveyor.sidewall_thickness": (0.0, None, False, False),
+    "ranging_arm.length": (0.0, None, False, False),
+    "ranging_arm.thickness": (0.0, None, False, False),
+    "ranging_arm.height": (0.0, None, False, False),
+    "ranging_arm.clearance": (0.0, None, False, False),
+    "floor.margin": (0.0, None, True, False),
+    "mesh.segments_per_turn": (12, 2048, True, True),
+    "mesh.vane_radial_divisions": (1, 64, True, True),
+    "mesh.barrel_segments": (8, 1024, True, True),
+    "mesh.end_plate_segments": (8, 1024, True, True),
+    "mesh.floor_tile": (0.0, None, False, False),
+    "zones.conveyor_height": (0.0, None, False, False),
+    "zones.n_sections": (1, 1000, True, True),
+    "metrics.steady_window_start": (0.0, None, True, False),
+    "metrics.steady_window_end": (0.0, None, False, False),
+    "metrics.bulk_density": (0.0, None, False, False),
+    "run.duration": (0.0, None, False, False),
+}
+
+@functools.lru_cache(maxsize=1)
+def _leaf_types() -> dict[str, type]:
+    """``{dotted key: python type}`` of every leaf of :class:`ShearerConfig`."""
+    out: dict[str, type] = {}
+    hints = typing.get_type_hints(ShearerConfig)
+    for name, tp in hints.items():
+        if dataclasses.is_dataclass(tp):
+            for k, t in typing.get_type_hints(tp).items():
+                out[f"{name}.{k}"] = t
+        else:
+            out[name] = tp
+    return out
+
+
+def allowed_keys() -> list[str]:
+    """Every dotted key a config override may set."""
+    return sorted(k for k in _leaf_types() if k != "preset")
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def parse_set(items: Iterable[str]) -> dict[str, str]:
+    """``["drum.barrel_ratio=0.6", ...]`` (the CLI's ``--set``) -> ``{key: raw string}``."""
+    out: dict[str, str] = {}
+    for item in items:
+        if not isinstance(item, str) or "=" not in item:
+            raise ConfigError(f"--set expects key=value (e.g. drum.barrel_ratio=0.6), got {item!r}")
+        k, v = item.split("=", 1)
+        k, v = k.strip(), v.strip()
+        if not k:
+            raise ConfigError(f"--set expects key=value, got {item!r} (empty key)")
+        out[k] = v
+    return out
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _normalise_overrides(overrides: Mapping[str, Any] | Iterable[str] | None) -> dict[str, Any]:
+    if overrides is None:
+        return {}
+    if isinstance(overrides, Mapping):
+        return _flatten(overrides)
+    if isinstance(overrides, str):
+        return parse_set([overrides])
+    return parse_set(list(overrides))
+
+
+def _coerce(key: str, tp: type, value: Any) -> Any:
+    """``value`` as type ``tp`` (float, int, bool, str), or a ConfigError naming ``key``."""
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0", "yes", "no"):
+            return value.strip().lower() in ("true", "1", "yes")
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(f"{key} must be a string, got {value!r} ({type(value).__name__})")
+    if tp is int:
+        if isinstance(value, bool):
+            raise ConfigError(f"{key} must be an integer, got {value!r}")
+        if isinstance(value, int):
+            return int(value)
+        if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+            return int(value)
+        if isinstance(value, str):
+            try:
+                return int(value.strip())
+            except ValueError:
+                pass
+        raise ConfigError(f"{key} must be an integer, got {value!r}")
+    if tp is float:
+        if isinstance(value, bool):
+            raise ConfigError(f"{key} must be a number, got {value!r}")
+        if isinstance(value, (int, float)):
+            v = float(value)
+        elif isinstance(value, str):
+            try:
+                v = float(value.strip())
+            except ValueError:
+                raise ConfigError(f"{key} must be a number, got {value!r}") from None
+        else:
+            raise ConfigError(f"{key} must be a number, got {value!r} ({type(value).__name__})")
+        if not math.isfinite(v):
+            raise ConfigError(f"{key} must be a finite number, got {value!r}")
+        return v
+    raise TypeError(f"unsupported config type {tp} for {key}")  # pragma: no cover
+
+
+def _apply(base: ShearerConfig, flat: Mapping[str, Any]) -> ShearerConfig:
+    """``base`` with the dotted-key values of ``flat`` applied, then validated."""
+    leaf = {k: t for k, t in _leaf_types().items() if k != "preset"}
+    unknown = sorted(k for k in flat if k not in leaf)
+    if unknown:
+        raise ConfigError(
+            f"unknown shearer config key(s) {', '.join(unknown)}; allowed keys: {', '.join(sorted(leaf))}")
+    errors: list[str] = []
+    coerced: dict[str, Any] = {}
+    for k, v in flat.items():
+        try:
+            coerced[k] = _coerce(k, leaf[k], v)
+        except ConfigError as exc:
+            errors.append(str(exc))
+    if errors:
+        raise ConfigError("invalid shearer config:\n  - " + "\n  - ".join(errors))
+    top: dict[str, Any] = {}
+    sections: dict[str, dict[str, Any]] = {}
+    for k, v in coerced.items():
+        if "." in k:
+            s, name = k.split(".", 1)
+            sections.setdefault(s, {})[name] = v
+        else:
+            top[k] = v
+    for s, vals in sections.items():
+        top[s] = dataclasses.replace(getattr(base, s), **vals)
+    cfg = dataclasses.replace(base, **top)
+    validate(cfg)
+    return cfg
+
+
+def resolve(preset: str = "paper", overrides: Mapping[str, Any] | Iterable[str] | None = None, *,
+            loading_mode: str | None = None) -> ShearerConfig:
+    """The validated config of ``preset`` ("smoke" | "lab" | "paper") with ``overrides``.
+
+    ``overrides``: ``{dotted key: value}`` (values may be strings, as from the CLI), a
+    nested dict (``{"drum": {"barrel_ratio": 0.6}}``, as from TOML), or a list of
+    ``"key=value"`` strings. ``loading_mode`` (if given) wins over an override of it.
+    Raises :class:`ConfigError` (a ValueError) naming the key and its allowed range.
+    """
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown shearer preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    flat = _flatten(PRESETS[preset])
+    flat.update(_normalise_overrides(overrides))
+    if flat.pop("preset", preset) != preset:
+        raise ConfigError(f"overrides may not change the preset (resolving {preset!r}); pass it as preset")
+    if loading_mode is not None:
+        flat["loading_mode"] = loading_mode
+    return _apply(ShearerConfig(preset=preset), flat)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _range_text(lo, hi, lo_inc, hi_inc) -> str:
+    if lo is not None and hi is not None:
+        return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
+    if lo is not None:
+        return f"{'>=' if lo_inc else '>'} {lo:g}"
+    return f"{'<=' if hi_inc else '<'} {hi:g}"
+
+
+def validate(cfg: ShearerConfig) -> None:
+    """Check every value and the geometry as a whole; raise one ConfigError listing all."""
+    flat = cfg.flat()
+    errors: list[str] = []
+    if cfg.loading_mode not in LOADING_MODES:
+        errors.append(f"loading_mode must be one of {', '.join(LOADING_MODES)}, got {cfg.loading_mode!r}")
+    for key, (lo, hi, lo_inc, hi_inc) in _RANGES.items():
+        v = flat[key]
+        ok = True
+        if lo is not None:
+            ok &= v >= lo if lo_inc else v > lo
+        if hi is not None:
+            ok &= v <= hi if hi_inc else v < hi
+        if not ok:
+            unit = " deg" if key.endswith("angle") else ""
+            errors.append(f"{key} = {v!r}{unit} is out of range: allowed {_range_text(lo, hi, lo_inc, hi_inc)}")
+    if not errors:  # cross-checks need sane single values
+        errors += _geometry_errors(cfg)
+    if errors:
+        raise ConfigError("invalid shearer config:\n  - " + "\n  - ".join(errors))
+
+
+def _geometry_errors(cfg: ShearerConfig) -> list[str]:
+    d, p, w, c, a = cfg.drum, cfg.picks, cfg.coal_wall, cfg.conveyor, cfg.ranging_arm
+    err: list[str] = []
+    Dy = d.vane_diameter
+    # barrel: Dg < Dy with a vane of at least min_vane_height
+    max_ratio = 1.0 - 2.0 * d.min_vane_height / Dy
+    if d.vane_height < d.min_vane_height:
+        err.append(
+            f"drum.barrel_ratio = {d.barrel_ratio:g} gives Dg = {d.barrel_diameter:.4g} m and a vane height "
+            f"(Dy − Dg)/2 = {d.vane_height:.4g} m below drum.min_vane_height = {d.min_vane_height:g} m: "
+            f"drum.barrel_ratio must lie in (0, {max(max_ratio, 0.0):.4g}] for drum.vane_diameter (Dy) = {Dy:g} m")
+    # vanes: the end plate must leave room for them
+    if d.end_plate_thickness >= 0.5 * d.width:
+        err.append(f"drum.end_plate_thickness = {d.end_plate_thickness:g} m must be < half of drum.width "
+                   f"= {0.5 * d.width:g} m")
+    # vanes must not intersect: normal gap between neighbours at the barrel (smallest)
+    if not err:
+        gap = d.vane_clearance()
+        if gap <= 0.0:
+            t_max = d.axial_pitch * math.cos(math.radians(d.hub_helix_angle))
+            err.append(
+                f"drum.vane_thickness = {d.vane_thickness:g} m: adjacent vanes would intersect. With "
+                f"drum.n_vanes (Z) = {d.n_vanes}, drum.helical_angle = {d.helical_angle:g} deg "
+                f"(lead S = {d.lead:.4g} m) and Dg = {d.barrel_diameter:.4g} m, the normal distance between "
+                f"vanes at the barrel is (S/Z)·cos β_g = {t_max:.4g} m (tan β_g = S/(π·Dg)); "
+                f"drum.vane_thickness must be < {t_max:.4g} m (or raise drum.helical_angle, lower drum.n_vanes "
+                f"or drum.barrel_ratio)")
+    # picks fit on the vanes and the end plate
+    vane_len = d.width - d.end_plate_thickness
+    if p.per_vane > 0:
+        helix_len = vane_len / math.sin(math.radians(d.helical_angle))
+        if p.per_vane * p.size * 1.2 > helix_len:
+            err.append(f"picks.per_vane = {p.per_vane} picks of picks.size = {p.size:g} m do not fit along a vane "
+                       f"tip ({helix_len:.3g} m of helix): need picks.per_vane × picks.size × 1.2 <= {helix_len:.3g} m")
+    if p.end_plate > 0 and p.end_plate * p.size * 1.2 > math.pi * Dy:
+        err.append(f"picks.end_plate = {p.end_plate} picks of picks.size = {p.size:g} m do not fit around the "
+                   f"end plate (circumference {math.pi * Dy:.3g} m)")
+    if p.size >= vane_len:
+        err.append(f"picks.size = {p.size:g} m must be < drum.width − drum.end_plate_thickness = {vane_len:g} m")
+    # coal wall fits the drum and the run
+    Rc = cfg.cutting_radius
+    zc = cfg.drum_center[2]
+    if w.depth < d.width:
+        err.append(f"coal_wall.depth = {w.depth:g} m is less than drum.width (web depth B) = {d.width:g} m: "
+                   f"the drum must cut within the wall; coal_wall.depth must be >= {d.width:g} m")
+    top = zc + Rc
+    if w.height < top:
+        err.append(f"coal_wall.height = {w.height:g} m is below the top of the cutting circle {top:.4g} m "
+                   f"(drum.floor_clearance + 2 × (Dy/2 + picks.protrusion)): coal_wall.height must be >= {top:.4g} m")
+    if d.start_embedment > Rc:
+        err.append(f"drum.start_embedment = {d.start_embedment:g} m must lie in [0, {Rc:.4g}] "
+                   f"(the cutting radius Dy/2 + picks.protrusion)")
+    travel = cfg.haulage_velocity * cfg.run.duration
+    if d.start_embedment + travel > w.length:
+        err.append(f"coal_wall.length = {w.length:g} m is shorter than the drum's cut over the run "
+                   f"(drum.start_embedment + haulage_speed × run.duration = {d.start_embedment + travel:.4g} m): "
+                   f"coal_wall.length must be >= {d.start_embedment + travel:.4g} m")
+    # conveyor
+    if c.pan_thickness > c.pan_height:
+        err.append(f"conveyor.pan_thickness = {c.pan_thickness:g} m must be <= conveyor.pan_height = "
+                   f"{c.pan_height:g} m (the pan stands on the floor)")
+    for k in ("sidewall_height", "far_sidewall_height"):
+        if getattr(c, k) <= c.pan_height:
+            err.append(f"conveyor.{k} = {getattr(c, k):g} m must be > conveyor.pan_height = {c.pan_height:g} m")
+    if c.width <= 2.0 * c.sidewall_thickness:
+        err.append(f"conveyor.width = {c.width:g} m must be > 2 × conveyor.sidewall_thickness = "
+                   f"{2 * c.sidewall_thickness:g} m")
+    if cfg.zones.conveyor_height <= c.pan_height:
+        err.append(f"zones.conveyor_height = {cfg.zones.conveyor_height:g} m must be > conveyor.pan_height = "
+                   f"{c.pan_height:g} m")
+    # ranging arm: above the floor, clear of the conveyor (it may pass over it)
+    arm_lo = zc - 0.5 * a.height
+    if arm_lo <= 0.0:
+        err.append(f"ranging_arm.height = {a.height:g} m reaches below the floor (the arm is centred on the drum "
+                   f"axis at z = {zc:.4g} m): ranging_arm.height must be < {2 * zc:.4g} m")
+    arm_y_far = -a.clearance - a.thickness
+    if arm_y_far < -c.gap and arm_lo < c.sidewall_height:
+        err.append(f"ranging_arm: the arm (y from {arm_y_far:.4g} to {-a.clearance:.4g} m, bottom at z = "
+                   f"{arm_lo:.4g} m) intersects the conveyor's near sidewall (y <= −conveyor.gap = {-c.gap:g} m, top "
+                   f"at conveyor.sidewall_height = {c.sidewall_height:g} m): lower ranging_arm.height or "
+                   f"ranging_arm.thickness + ranging_arm.clearance below conveyor.gap, or lower the sidewall")
+    if arm_y_far < -(c.gap + c.width - c.sidewall_thickness) and arm_lo < c.far_sidewall_height:
+        err.append(f"ranging_arm.thickness = {a.thickness:g} m reaches the conveyor's far sidewall (the arm bottom "
+                   f"z = {arm_lo:.4g} m is below conveyor.far_sidewall_height = {c.far_sidewall_height:g} m)")
+    # zones and metrics
+    m = cfg.metrics
+    if not m.steady_window_start < m.steady_window_end <= cfg.run.duration:
+        err.append(f"metrics.steady_window_start = {m.steady_window_start:g} s and metrics.steady_window_end = "
+                   f"{m.steady_window_end:g} s must satisfy 0 <= start < end <= run.duration = {cfg.run.duration:g} s")
+    return err
