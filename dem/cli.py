@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -14,6 +15,35 @@ def _demo(args: argparse.Namespace) -> int:
           f"({s['particle_steps_per_s']:.3g} particle-steps/s); {s['n_contacts']} contacts, "
           f"mean speed {s['mean_speed']:.3f} m/s")
     print(f"wrote {args.out}/summary.json" + (f" and {args.out}/vtk/series.pvd" if args.vtk else ""))
+    return 0
+
+
+def _scene(args: argparse.Namespace) -> int:
+    from .shearer.config import ConfigError, resolve
+    from .shearer.scene import build_scene, write_scene
+
+    try:
+        cfg = resolve(args.preset, args.set or [], loading_mode=args.mode)
+    except ConfigError as exc:
+        print(f"drumopt dem scene: {exc}", file=sys.stderr)
+        return 2
+    scene = build_scene(cfg)
+    write_scene(scene, args.out, png=not args.no_png)
+    d = cfg.drum
+    print(f"{cfg.preset} scene, {cfg.loading_mode}: Dy = {d.vane_diameter:g} m, B = {d.width:g} m, "
+          f"Dg = {d.barrel_diameter:.4g} m, alpha = {d.helical_angle:g} deg, Z = {d.n_vanes}, "
+          f"lead = {d.lead:.4g} m, vane clearance at the barrel = {d.vane_clearance():.4g} m")
+    for part in scene.parts.values():
+        lo, hi = part.bounds
+        m = part.motion
+        what = ("region, not a wall" if not part.is_wall else
+                "static" if m.is_static else
+                f"omega = ({', '.join(f'{w:+.4g}' for w in m.angular_velocity)}) rad/s, "
+                f"v = ({', '.join(f'{v:+.4g}' for v in m.velocity)}) m/s")
+        print(f"  {part.name:<12} {part.n_triangles:>6} triangles  bbox x [{lo[0]:+.3f}, {hi[0]:+.3f}] "
+              f"y [{lo[1]:+.3f}, {hi[1]:+.3f}] z [{lo[2]:+.3f}, {hi[2]:+.3f}] m  {what}")
+    files = "*.stl, scene.json" + ("" if args.no_png else ", scene.png")
+    print(f"wrote {args.out}/{{{files}}}")
     return 0
 
 
@@ -30,3 +60,14 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     demo.add_argument("--vtk", action="store_true", help="also write ParaView files")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
+    scene = sub.add_parser("scene", help="write the shearer scene (STL per part, three-view PNG, JSON) to check "
+                                         "the geometry before a run")
+    scene.add_argument("--preset", default="paper", choices=("smoke", "lab", "paper"),
+                       help="fidelity preset (default paper)")
+    scene.add_argument("--out", default="results/scene", help="output directory (default results/scene)")
+    scene.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a config value, e.g. --set drum.barrel_ratio=0.6 (repeatable)")
+    scene.add_argument("--mode", choices=("ejection", "pushing"), default=None,
+                       help="loading mode (default: the preset's, ejection)")
+    scene.add_argument("--no-png", action="store_true", help="skip the PNG")
+    scene.set_defaults(func=_scene)

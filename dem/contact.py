@@ -30,7 +30,12 @@ _SQRT_5_6 = math.sqrt(5.0 / 6.0)
 P_ESTAR, P_GSTAR, P_BETA, P_MUS, P_MUR = 0, 1, 2, 3, 4
 
 
-@njit(cache=True)
+# Floating-point contraction (FMA) and reciprocal multiplication: faster, deterministic, and
+# NaN/inf semantics kept (no 'nnan'/'ninf') so instability checks still see them.
+FASTMATH = {"contract", "arcp", "nsz"}
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
                   e_star, g_star, beta, mu_s, mu_r, rolling_model, dt, hist, q):
     """Contact force and rolling torque on body *i* from body *j*.

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from .state import PairList
-from .contact import HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
+from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
 from .neighbour import build_pairs, transfer_history
 from .walls.kernels import accept_triangle_contact, body_transforms, closest_point_triangle, rotate, to_body
 
@@ -56,7 +56,7 @@ def kick_drift(p, dt):
     return disp2.max() if n > 0 else 0.0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def pair_forces(p, pl, table, rolling_model, dt, isum):
     """Hertz–Mindlin forces of every listed pair.
 
@@ -145,7 +145,7 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy, wwz,
                   vel, omega, radius, mass, mtype, table, rolling_model, dt,
                   old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, nnew, used):
@@ -211,7 +211,7 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
             body_vel[b, 2] + ox * ry - oy * rx)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2, isum):
     """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
 
@@ -441,7 +441,7 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
             overlap_limit, check_every, need_forces, ovl):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
-    Returns ``(status, steps_done, t, pl, wa, wb)``: ``status`` is STATUS_OK, STATUS_NAN or
+    Returns ``(status, steps_done, t, pl, wa, wb, rebuilds)``: ``status`` is STATUS_OK, STATUS_NAN or
     STATUS_OVERLAP (an overlap beyond ``overlap_limit`` × radius); ``pl`` the current pair
     list and ``wa`` the current wall-contact slots (``wb`` the spare buffer). On return all
     particles are at a full step (positions, velocities and forces consistent).
@@ -457,6 +457,7 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
         wa, wb = wb, wa
     half_skin2 = 0.25 * skin * skin
     done = 0
+    rebuilds = 0
     if nsteps > 0:
         dmax = kick_drift(p, dt)
     for s in range(nsteps):
@@ -466,6 +467,7 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
                 status = STATUS_NAN
                 break
             row_ptr, cols, trow_ptr, tpairs, hist, touch = _rebuild(p, pl, skin, max_cells)
+            rebuilds += 1
             npairs = cols.shape[0]
             pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 3)),
                           np.zeros((npairs, 3)), np.zeros(npairs))
@@ -481,4 +483,4 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
             if not (mo <= overlap_limit):
                 status = STATUS_NAN if mo != mo else STATUS_OVERLAP
                 break
-    return status, done, t, pl, wa, wb
+    return status, done, t, pl, wa, wb, rebuilds

@@ -65,37 +65,53 @@ def _bin(pos, lo, h, dims):
 
 
 @njit(cache=True, parallel=True)
-def _scan(pos, radius, frozen, skin, lo, h, dims, cell_of, start, members, row_ptr, cols, count_only):
-    n = pos.shape[0]
+def _candidates(dims, cell_of, start, cap):
+    """Upper bound of each particle's neighbours: members of its 27 surrounding cells."""
+    n = cell_of.shape[0]
     for i in prange(n):
         c = cell_of[i]
         cz = c % dims[2]
         cy = (c // dims[2]) % dims[1]
         cx = c // (dims[1] * dims[2])
         k = 0
-        base = row_ptr[i]
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    cc = (ax * dims[1] + ay) * dims[2] + az
-                    for m in range(start[cc], start[cc + 1]):
-                        j = members[m]
-                        if j <= i or (frozen[i] and frozen[j]):
-                            continue
-                        dx = pos[i, 0] - pos[j, 0]
-                        dy = pos[i, 1] - pos[j, 1]
-                        dz = pos[i, 2] - pos[j, 2]
-                        cut = radius[i] + radius[j] + skin
-                        if dx * dx + dy * dy + dz * dz < cut * cut:
-                            if not count_only:
-                                cols[base + k] = j
-                            k += 1
-        if count_only:
-            row_ptr[i + 1] = k
-        else:
-            # sort the row by j so the list does not depend on cell traversal order
-            row = cols[base:base + k]
-            row.sort()
+                base = (ax * dims[1] + ay) * dims[2]
+                k += start[base + min(cz + 2, dims[2])] - start[base + max(cz - 1, 0)]
+        cap[i + 1] = k
+
+
+@njit(cache=True, parallel=True)
+def _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf, counts):
+    """Neighbours j > i within r_i + r_j + skin of each particle, into ``buf`` rows (sorted)."""
+    n = pos.shape[0]
+    for i in prange(n):
+        c = cell_of[i]
+        cz = c % dims[2]
+        cy = (c // dims[2]) % dims[1]
+        cx = c // (dims[1] * dims[2])
+        xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
+        fi = frozen[i]
+        k = 0
+        base = cap_ptr[i]
+        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                b = (ax * dims[1] + ay) * dims[2]
+                # the cells cz-1..cz+1 of one column are contiguous in ``members``
+                for m in range(start[b + max(cz - 1, 0)], start[b + min(cz + 2, dims[2])]):
+                    j = members[m]
+                    if j <= i or (fi and frozen[j]):
+                        continue
+                    dx = xi - pos[j, 0]
+                    dy = yi - pos[j, 1]
+                    dz = zi - pos[j, 2]
+                    cut = ri + radius[j] + skin
+                    if dx * dx + dy * dy + dz * dz < cut * cut:
+                        buf[base + k] = j
+                        k += 1
+        # sort the row by j so the list does not depend on cell traversal order
+        buf[base:base + k].sort()
+        counts[i + 1] = k
 
 
 @njit(cache=True)
@@ -105,13 +121,20 @@ def build_pairs(pos, radius, frozen, skin, max_cells):
     cell_size = 2.0 * radius.max() + skin if n > 0 else 1.0
     lo, h, dims = _cell_grid(pos, cell_size, max_cells)
     cell_of, start, members = _bin(pos, lo, h, dims)
+    # one distance pass: rows sized by the candidate count, then compacted
+    cap_ptr = np.zeros(n + 1, np.int64)
+    _candidates(dims, cell_of, start, cap_ptr)
+    for i in range(n):
+        cap_ptr[i + 1] += cap_ptr[i]
+    buf = np.empty(cap_ptr[n], np.int64)
     row_ptr = np.zeros(n + 1, np.int64)
-    cols = np.empty(0, np.int64)
-    _scan(pos, radius, frozen, skin, lo, h, dims, cell_of, start, members, row_ptr, cols, True)
+    _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf, row_ptr)
     for i in range(n):
         row_ptr[i + 1] += row_ptr[i]
     cols = np.empty(row_ptr[n], np.int64)
-    _scan(pos, radius, frozen, skin, lo, h, dims, cell_of, start, members, row_ptr, cols, False)
+    for i in range(n):
+        a = cap_ptr[i]
+        cols[row_ptr[i]:row_ptr[i + 1]] = buf[a:a + row_ptr[i + 1] - row_ptr[i]]
     # transposed incidence: for each particle, the pair indices where it is the j side
     trow_ptr = np.zeros(n + 1, np.int64)
     for p in range(cols.shape[0]):

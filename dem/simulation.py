@@ -88,6 +88,7 @@ class Simulation:
         self._need_forces = True
         self._need_rebuild = True
         self._vtk_frames: list[tuple[float, list[str]]] = []
+        self.n_rebuilds = 0  # neighbour-list rebuilds so far (diagnostic)
 
     # ------------------------------------------------------------------ set-up
     def add_material(self, material: Material) -> None:
@@ -420,7 +421,7 @@ class Simulation:
         if self.n_particles < SMALL_SYSTEM:
             numba.set_num_threads(1)
         try:
-            status, done, t, pl, a, b = engine.advance(
+            status, done, t, pl, a, b, rebuilds = engine.advance(
                 k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
                 self.overlap_limit, 64, self._need_forces, ovl)
@@ -429,6 +430,7 @@ class Simulation:
         self._pl = pl
         self._slots = (a, b)
         self._ovl = ovl
+        self.n_rebuilds += rebuilds
         self._need_forces = False
         self._steps += done
         self._time = t

@@ -254,7 +254,8 @@ def drum_mesh(cfg: ShearerConfig, center: tuple[float, float, float] | np.ndarra
 
     # picks: radial tapered bits, roots buried in the vane tip / end plate rim
     root = Ry - min(0.5 * d.vane_height, p.size)
-    tip = Ry + p.protrusion
+    w_tip = p.size * p.tip_ratio
+    tip = math.sqrt((Ry + p.protrusion) ** 2 - 0.5 * w_tip**2)  # tip corners on the cutting circle
     if p.per_vane > 0:
         ya, yb = 0.6 * p.size, B - te - 0.6 * p.size
         dy = (yb - ya) / p.per_vane
