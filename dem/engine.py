@@ -26,7 +26,7 @@ MAX_WALL_CONTACTS = 8
 
 STATUS_OK = 0
 STATUS_NAN = 1
-STATUS_OVERLAP = 2
+STATUS_UNSTABLE = 2
 
 
 @njit(cache=True, parallel=True)
@@ -212,8 +212,13 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2, isum):
+def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2, isum,
+                    limits):
     """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
+
+    ``ovl[i]`` receives the particle's *danger*: the largest of its overlap/radius over
+    ``limits[0]`` (overlap limit), its speed over ``limits[1]`` (m/s), and 2 when it is outside
+    the box ``limits[2:5]``–``limits[5:8]`` (m); above 1 the run is unstable.
 
     With ``drift`` also start the next step (half kick + drift, as :func:`kick_drift`) in the
     same pass over memory, writing each particle's squared displacement since the list build
@@ -380,8 +385,12 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         torque[i, 0] = tx
         torque[i, 1] = ty
         torque[i, 2] = tz
-        ovl[i] = omax
+        danger = omax / limits[0]
+        if (x < limits[2] or y < limits[3] or z < limits[4] or x > limits[5] or y > limits[6]
+                or z > limits[7] or x != x or y != y or z != z):
+            danger = 2.0 if x == x and y == y and z == z else np.nan
         if frozen[i]:
+            ovl[i] = danger
             continue
         hm = 0.5 * dt * inv_mass[i]
         hi = 0.5 * dt * inv_inertia[i]
@@ -392,6 +401,9 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
             omega[i, 0] += hi * tx
             omega[i, 1] += hi * ty
             omega[i, 2] += hi * tz
+        v2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2]
+        sp = math.sqrt(v2) / limits[1]
+        ovl[i] = danger if not sp > danger else sp
         if drift:
             vel[i, 0] += hm * fx
             vel[i, 1] += hm * fy
@@ -438,11 +450,12 @@ def _max(a):
 
 @njit(cache=True)
 def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
-            overlap_limit, check_every, need_forces, ovl):
+            limits, need_forces, ovl):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
     Returns ``(status, steps_done, t, pl, wa, wb, rebuilds)``: ``status`` is STATUS_OK, STATUS_NAN or
-    STATUS_OVERLAP (an overlap beyond ``overlap_limit`` × radius); ``pl`` the current pair
+    STATUS_UNSTABLE (a particle beyond one of ``limits``, checked every step; see
+    :func:`particle_forces`; ``ovl`` holds each particle's danger); ``pl`` the current pair
     list and ``wa`` the current wall-contact slots (``wb`` the spare buffer). On return all
     particles are at a full step (positions, velocities and forces consistent).
     """
@@ -453,7 +466,8 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
     isum = np.zeros((n, 7))
     if need_forces:
         pair_forces(p, pl, table, rolling_model, dt, isum)
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2, isum)
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2, isum,
+                        limits)
         wa, wb = wb, wa
     half_skin2 = 0.25 * skin * skin
     done = 0
@@ -473,14 +487,14 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
                           np.zeros((npairs, 3)), np.zeros(npairs))
         pair_forces(p, pl, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum)
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum,
+                        limits)
         wa, wb = wb, wa
         done = s + 1
         if more:
             dmax = _max(disp2)
-        if done % check_every == 0 or done == nsteps:
-            mo = _max(ovl)
-            if not (mo <= overlap_limit):
-                status = STATUS_NAN if mo != mo else STATUS_OVERLAP
-                break
+        mo = _max(ovl)
+        if not (mo <= 1.0):
+            status = STATUS_NAN if mo != mo else STATUS_UNSTABLE
+            break
     return status, done, t, pl, wa, wb, rebuilds

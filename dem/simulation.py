@@ -47,12 +47,17 @@ class Simulation:
     Rayleigh time of the smallest particle; ``rolling_model`` one of ``"epsd2"``
     (default), ``"cdt"``, ``"none"``; ``skin`` Verlet skin (m, default ¼ of the smallest
     radius); ``overlap_limit`` the overlap/radius at which a run is stopped as unstable;
-    ``seed`` for anything random the simulation does.
+    ``seed`` for anything random the simulation does. A run is stopped as unstable, checked
+    every step, when a particle overlaps beyond ``overlap_limit``, moves faster than
+    ``max_speed`` (m/s; default 10 × the fastest speed the set-up can explain: initial
+    particle speeds, wall surface speeds, free fall over the system size, at least 1 m/s), or
+    leaves ``domain`` ((lo, hi) corners, m; default the initial extent of particles and
+    meshes grown by ten times its size).
     """
 
     def __init__(self, gravity=(0.0, 0.0, -9.81), dt: float | None = None, dt_fraction: float = 0.2,
                  rolling_model: str = "epsd2", seed: int = 0, skin: float | None = None,
-                 overlap_limit: float = 0.3) -> None:
+                 overlap_limit: float = 0.3, max_speed: float | None = None, domain=None) -> None:
         self.gravity = vec3(gravity, "gravity")
         if dt is not None and not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive time step in s (got {dt!r})")
@@ -71,6 +76,16 @@ class Simulation:
         self.rng = np.random.default_rng(seed)
         self._skin_user = skin
         self.overlap_limit = float(overlap_limit)
+        if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 0):
+            raise ValueError(f"max_speed must be a positive speed in m/s (got {max_speed!r})")
+        self._max_speed_user = max_speed
+        if domain is not None:
+            lo, hi = vec3(domain[0], "domain[0]"), vec3(domain[1], "domain[1]")
+            if not np.all(lo < hi):
+                raise ValueError(f"domain must be (lo, hi) with lo < hi in every axis (got {domain!r})")
+            domain = (lo, hi)
+        self._domain_user = domain
+        self._limits: np.ndarray | None = None
         self.materials = MaterialTable()
         self.walls: list[Plane | Cylinder | Mesh] = []
         n = 0
@@ -186,6 +201,7 @@ class Simulation:
     def _add_wall(self, wall) -> int:
         self.walls.append(wall)
         self._wall_arrays = None
+        self._limits = None
         # wall object ids change when walls are added: start wall histories afresh
         n = self.n_particles
         self._slots = (empty_wall_slots(n, engine.MAX_WALL_CONTACTS), empty_wall_slots(n, engine.MAX_WALL_CONTACTS))
@@ -193,6 +209,7 @@ class Simulation:
         return len(self.walls) - 1
 
     def _invalidate(self) -> None:
+        self._limits = None
         self._table = None
         self._need_forces = True
         self._need_rebuild = True
@@ -315,6 +332,8 @@ class Simulation:
         if self._wall_arrays is None:
             self._wall_arrays = pack_walls(self.walls, margin=1.05 * float(self._p.radius.max()) + self.skin)
             self._check_walls()
+        if self._limits is None:
+            self._limits = self._stability_limits()
         if self._need_rebuild:
             p = self._p
             row_ptr, cols, trow_ptr, tpairs, hist, touch = engine._rebuild(p, self._pl, self.skin, self._max_cells())
@@ -322,6 +341,40 @@ class Simulation:
             self._pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((n, 3)),
                                 np.zeros((n, 3)), np.zeros(n))
             self._need_rebuild = False
+
+    def _stability_limits(self) -> np.ndarray:
+        """[overlap limit, max speed (m/s), domain lo (3), domain hi (3)] for the kernels."""
+        p = self._p
+        pts = [p.pos]
+        for w in self.walls:
+            if isinstance(w, Mesh):
+                pts.append(w.vertices_at(self._time))
+        allp = np.concatenate(pts)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        size = float(np.max(hi - lo)) + 2.0 * float(p.radius.max())
+        if self._domain_user is not None:
+            dlo, dhi = self._domain_user
+        else:
+            grow = max(10.0 * size, 1.0)
+            dlo, dhi = lo - grow, hi + grow
+        if self._max_speed_user is not None:
+            vmax = float(self._max_speed_user)
+        else:
+            speeds = [1.0, float(np.sqrt((p.vel**2).sum(axis=1)).max()),
+                      math.sqrt(2.0 * float(np.linalg.norm(self.gravity)) * size)]
+            for w in self.walls:
+                reach = size + float(np.linalg.norm(w.motion.center - 0.5 * (lo + hi)))
+                speeds.append(float(np.linalg.norm(w.motion.velocity))
+                              + float(np.linalg.norm(w.motion.angular_velocity)) * reach)
+            vmax = 10.0 * max(speeds)
+        return np.array([self.overlap_limit, vmax, *dlo, *dhi], dtype=np.float64)
+
+    @property
+    def max_speed(self) -> float:
+        """Speed (m/s) above which a run is stopped as unstable."""
+        if self._limits is None:
+            self._limits = self._stability_limits()
+        return float(self._limits[1])
 
     def _max_cells(self) -> int:
         return max(64 * self.n_particles, 1_000_000)
@@ -402,7 +455,7 @@ class Simulation:
 
     def _check_start_overlaps(self) -> None:
         """Particles that start deeply overlapping each other or a wall are a clear error."""
-        ovl = self._ovl
+        ovl = self._ovl * self.overlap_limit  # danger → overlap/radius (speeds are still the initial ones)
         bad = ~(ovl <= self.overlap_limit)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
@@ -424,7 +477,7 @@ class Simulation:
             status, done, t, pl, a, b, rebuilds = engine.advance(
                 k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
-                self.overlap_limit, 64, self._need_forces, ovl)
+                self._limits, self._need_forces, ovl)
         finally:
             numba.set_num_threads(threads)
         self._pl = pl
@@ -435,12 +488,25 @@ class Simulation:
         self._steps += done
         self._time = t
         if status != engine.STATUS_OK:
-            i = int(np.nanargmax(np.where(np.isnan(ovl), np.inf, ovl))) if ovl.size else -1
-            what = ("positions or forces became NaN/infinite" if status == engine.STATUS_NAN
-                    else f"particle {i} overlaps by {ovl[i]:.3g} × its radius (limit {self.overlap_limit})")
-            raise SimulationError(
-                f"unstable run at t = {t:.6g} s (step {self._steps}): {what}. Likely cause: the time step "
-                f"is too large for the contact stiffness or impact speed — reduce dt_fraction "
+            raise SimulationError(self._instability_message(ovl))
+
+    def _instability_message(self, danger: np.ndarray) -> str:
+        p, lim = self._p, self._limits
+        d = np.where(np.isnan(danger), np.inf, danger)
+        i = int(np.argmax(d))
+        x, v = p.pos[i], p.vel[i]
+        speed = float(np.linalg.norm(v))
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            what = f"particle {i} has NaN/infinite position or velocity"
+        elif np.any(x < lim[2:5]) or np.any(x > lim[5:8]):
+            what = (f"particle {i} left the domain {lim[2:5].round(3).tolist()}–{lim[5:8].round(3).tolist()} m "
+                    f"(at {x.round(3).tolist()} m)")
+        elif speed > lim[1]:
+            what = f"particle {i} moves at {speed:.4g} m/s, above max_speed = {lim[1]:.4g} m/s (energy blow-up)"
+        else:
+            what = f"particle {i} overlaps by {danger[i] * lim[0]:.3g} × its radius (limit {lim[0]})"
+        return (f"unstable run at t = {self._time:.6g} s (step {self._steps}): {what}. Likely cause: the time "
+                f"step is too large for the contact stiffness or impact speed — reduce dt_fraction "
                 f"(now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")
 
     # ------------------------------------------------------------------ output
