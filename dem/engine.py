@@ -20,9 +20,10 @@ from numba import njit, prange
 from .state import PairList
 from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
 from .neighbour import build_pairs, transfer_history
-from .walls.kernels import accept_triangle_contact, body_transforms, closest_point_triangle, rotate, to_body
+from .walls.kernels import body_transforms, closest_point_triangle, rotate, to_body
 
 MAX_WALL_CONTACTS = 8
+MAX_MESH_CANDIDATES = 16  # nearest triangle contacts considered per particle and mesh
 
 STATUS_OK = 0
 STATUS_NAN = 1
@@ -213,7 +214,7 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2, isum,
-                    limits):
+                    limits, scratch):
     """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
 
     ``ovl[i]`` receives the particle's *danger*: the largest of its overlap/radius over
@@ -336,7 +337,11 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 ty += by2
                 tz += bz2
                 omax = max(omax, o)
-        # triangle meshes: static cell grid in each mesh's body frame
+        # triangle meshes: static cell grid in each mesh's body frame. The candidate contacts
+        # of one mesh are taken nearest first; one is kept only if its closest point lies in
+        # front of the tangent plane of every contact already kept (a point on or behind it
+        # is the same surface seen again: a shared edge or vertex of a flat or convex patch).
+        # Concave corners keep all their faces.
         for mm in range(n_mesh):
             b = mesh_body[mm]
             bx, by, bz = to_body(rot, cen, body_c0, b, x, y, z)
@@ -348,6 +353,8 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                     or cyi >= grid_dims[mm, 1] or czi >= grid_dims[mm, 2]):
                 continue
             cell = grid_off[mm] + (cxi * grid_dims[mm, 1] + cyi) * grid_dims[mm, 2] + czi
+            base = i * MAX_MESH_CANDIDATES
+            nc = 0
             for q in range(cell_ptr[cell], cell_ptr[cell + 1]):
                 tt = cell_tris[q]
                 cpx, cpy, cpz, reg = closest_point_triangle(bx, by, bz, tris, tt)
@@ -355,15 +362,56 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 dd2 = ddx * ddx + ddy * ddy + ddz * ddz
                 if dd2 >= rad * rad:
                     continue
-                if not accept_triangle_contact(tt, reg, bx, by, bz, rad, tris, tri_edge, tri_vert,
-                                               edge_tris, vt_ptr, vt_idx):
-                    continue
+                slot = nc
+                if nc == MAX_MESH_CANDIDATES:  # keep the nearest: replace the farthest
+                    slot = -1
+                    far = dd2
+                    for c in range(nc):
+                        if scratch[base + c, 0] > far:
+                            far = scratch[base + c, 0]
+                            slot = c
+                    if slot < 0:
+                        continue
+                else:
+                    nc += 1
                 dist = math.sqrt(dd2)
                 if dist > 1e-12 * rad:
                     lnx, lny, lnz = ddx / dist, ddy / dist, ddz / dist
                 else:
                     lnx, lny, lnz = tri_normal[tt, 0], tri_normal[tt, 1], tri_normal[tt, 2]
-                nx, ny, nz = rotate(rot, b, lnx, lny, lnz)
+                r = base + slot
+                scratch[r, 0] = dd2
+                scratch[r, 1] = cpx
+                scratch[r, 2] = cpy
+                scratch[r, 3] = cpz
+                scratch[r, 4] = lnx
+                scratch[r, 5] = lny
+                scratch[r, 6] = lnz
+                scratch[r, 7] = 0.0  # 0 pending, 1 kept, −1 dropped
+            eps = 1e-9 * rad
+            for _ in range(nc):
+                c = -1
+                best = np.inf
+                for k in range(nc):
+                    if scratch[base + k, 7] == 0.0 and scratch[base + k, 0] < best:
+                        best = scratch[base + k, 0]
+                        c = k
+                rc = base + c
+                keep = True
+                for k in range(nc):
+                    ra = base + k
+                    if scratch[ra, 7] == 1.0:
+                        ahead = ((scratch[rc, 1] - scratch[ra, 1]) * scratch[ra, 4]
+                                 + (scratch[rc, 2] - scratch[ra, 2]) * scratch[ra, 5]
+                                 + (scratch[rc, 3] - scratch[ra, 3]) * scratch[ra, 6])
+                        if ahead <= eps:
+                            keep = False
+                            break
+                scratch[rc, 7] = 1.0 if keep else -1.0
+                if not keep:
+                    continue
+                dist = math.sqrt(scratch[rc, 0])
+                nx, ny, nz = rotate(rot, b, scratch[rc, 4], scratch[rc, 5], scratch[rc, 6])
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
                 nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
@@ -464,10 +512,11 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
     n = p.pos.shape[0]
     disp2 = np.zeros(n)
     isum = np.zeros((n, 7))
+    scratch = np.empty((n * MAX_MESH_CANDIDATES if w.mesh_body.shape[0] > 0 else 1, 8))
     if need_forces:
         pair_forces(p, pl, table, rolling_model, dt, isum)
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2, isum,
-                        limits)
+                        limits, scratch)
         wa, wb = wb, wa
     half_skin2 = 0.25 * skin * skin
     done = 0
@@ -488,7 +537,7 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
         pair_forces(p, pl, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum,
-                        limits)
+                        limits, scratch)
         wa, wb = wb, wa
         done = s + 1
         if more:

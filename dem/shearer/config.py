@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import json
 import math
+import numbers
 import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -429,9 +430,9 @@ def _coerce(key: str, tp: type, value: Any) -> Any:
     if tp is int:
         if isinstance(value, bool):
             raise ConfigError(f"{key} must be an integer, got {value!r}")
-        if isinstance(value, int):
+        if isinstance(value, numbers.Integral):
             return int(value)
-        if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        if isinstance(value, numbers.Real) and math.isfinite(value) and float(value).is_integer():
             return int(value)
         if isinstance(value, str):
             try:
@@ -442,7 +443,7 @@ def _coerce(key: str, tp: type, value: Any) -> Any:
     if tp is float:
         if isinstance(value, bool):
             raise ConfigError(f"{key} must be a number, got {value!r}")
-        if isinstance(value, (int, float)):
+        if isinstance(value, numbers.Real):
             v = float(value)
         elif isinstance(value, str):
             try:
