@@ -149,13 +149,16 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
 @njit(cache=True, fastmath=FASTMATH)
 def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy, wwz,
                   vel, omega, radius, mass, mtype, table, rolling_model, dt,
-                  old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, nnew, used):
-    """One wall contact of particle i: carry its history, compute the force.
+                  old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, acc):
+    """One wall contact of particle i: carry its history, compute the force, add it.
 
-    Returns ``(nnew, used, fx, fy, fz, tx, ty, tz, overlap/R)``; slots are rows i*K + k.
+    ``acc = (nnew, used, fx, fy, fz, tx, ty, tz, omax)``: slots used so far (rows i*K + k), the
+    bit mask of old slots taken over, force (N), torque (N m), largest overlap/radius; returns
+    the updated tuple.
     """
+    nnew, used = acc[0], acc[1]
     if nnew >= MAX_WALL_CONTACTS:
-        return nnew, used, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return acc
     base = i * MAX_WALL_CONTACTS
     # carry the history of the old contact with this wall object whose normal is closest
     best = -1
@@ -192,7 +195,8 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy
     tx = -lever * (ny * ftz - nz * fty) + mx
     ty = -lever * (nz * ftx - nx * ftz) + my
     tz = -lever * (nx * fty - ny * ftx) + mz
-    return nnew + 1, used, fx, fy, fz, tx, ty, tz, delta / radius[i]
+    return (nnew + 1, used, acc[2] + fx, acc[3] + fy, acc[4] + fz, acc[5] + tx, acc[6] + ty, acc[7] + tz,
+            max(acc[8], delta / radius[i]))
 
 
 @njit(cache=True)
@@ -277,8 +281,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 ty += ptj[q, 1]
                 tz += ptj[q, 2]
                 omax = max(omax, povl[q])
-        nnew = 0
-        used = 0
+        acc = (0, 0, fx, fy, fz, tx, ty, tz, omax)
         x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
         rad = radius[i]
         # planes (one-sided: the normal points into the domain)
@@ -289,18 +292,11 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 b = plane_body[k]
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
-                nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
+                acc = _wall_contact(
                     i, k, plane_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0), wvx, wvy, wvz,
                     body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
                     table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
-                    new_hist, nnew, used)
-                fx += ax
-                fy += ay
-                fz += az
-                tx += bx2
-                ty += by2
-                tz += bz2
-                omax = max(omax, o)
+                    new_hist, acc)
         # cylinders (inside or outside), optionally bounded along the axis
         for k in range(n_cyl):
             b = cyl_body[k]
@@ -325,18 +321,11 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 nx, ny, nz = sgn * rx / rho, sgn * ry / rho, sgn * rz / rho
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
-                nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
+                acc = _wall_contact(
                     i, n_planes + k, cyl_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0), wvx, wvy, wvz,
                     body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
                     table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
-                    new_hist, nnew, used)
-                fx += ax
-                fy += ay
-                fz += az
-                tx += bx2
-                ty += by2
-                tz += bz2
-                omax = max(omax, o)
+                    new_hist, acc)
         # triangle meshes: static cell grid in each mesh's body frame. The candidate contacts
         # of one mesh are taken nearest first; one is kept only if its closest point lies in
         # front of the tangent plane of every contact already kept (a point on or behind it
@@ -414,18 +403,12 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
                 nx, ny, nz = rotate(rot, b, scratch[rc, 4], scratch[rc, 5], scratch[rc, 6])
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
-                nnew, used, ax, ay, az, bx2, by2, bz2, o = _wall_contact(
+                acc = _wall_contact(
                     i, n_planes + n_cyl + mm, mesh_mat[mm], nx, ny, nz, rad - dist, dist, wvx, wvy, wvz,
                     body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
                     table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
-                    new_hist, nnew, used)
-                fx += ax
-                fy += ay
-                fz += az
-                tx += bx2
-                ty += by2
-                tz += bz2
-                omax = max(omax, o)
+                    new_hist, acc)
+        nnew, used, fx, fy, fz, tx, ty, tz, omax = acc
         _store_count(new_count, i, nnew)
         force[i, 0] = fx
         force[i, 1] = fy

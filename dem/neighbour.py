@@ -64,15 +64,18 @@ def _bin(pos, lo, h, dims):
     return cell_of, counts, members
 
 
+@njit(cache=True)
+def _cell_coords(c, dims):
+    """(cx, cy, cz) of linear cell index ``c`` = (cx·ny + cy)·nz + cz."""
+    return c // (dims[1] * dims[2]), (c // dims[2]) % dims[1], c % dims[2]
+
+
 @njit(cache=True, parallel=True)
 def _candidates(dims, cell_of, start, cap):
     """Upper bound of each particle's neighbours: members of its 27 surrounding cells."""
     n = cell_of.shape[0]
     for i in prange(n):
-        c = cell_of[i]
-        cz = c % dims[2]
-        cy = (c // dims[2]) % dims[1]
-        cx = c // (dims[1] * dims[2])
+        cx, cy, cz = _cell_coords(cell_of[i], dims)
         k = 0
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
@@ -86,10 +89,7 @@ def _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf
     """Neighbours j > i within r_i + r_j + skin of each particle, into ``buf`` rows (sorted)."""
     n = pos.shape[0]
     for i in prange(n):
-        c = cell_of[i]
-        cz = c % dims[2]
-        cy = (c // dims[2]) % dims[1]
-        cx = c // (dims[1] * dims[2])
+        cx, cy, cz = _cell_coords(cell_of[i], dims)
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
         fi = frozen[i]
         k = 0
