@@ -222,8 +222,9 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
     """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
 
     ``ovl[i]`` receives the particle's *danger*: the largest of its overlap/radius over
-    ``limits[0]`` (overlap limit), its speed over ``limits[1]`` (m/s), and 2 when it is outside
-    the box ``limits[2:5]``–``limits[5:8]`` (m); above 1 the run is unstable.
+    ``limits[0]`` (overlap limit), the square of its speed over ``limits[1]`` (m/s;
+    ``limits[8]`` = 1/limits[1]²), and 2 when it is outside the box ``limits[2:5]``–``limits[5:8]``
+    (m); above 1 the run is unstable.
 
     With ``drift`` also start the next step (half kick + drift, as :func:`kick_drift`) in the
     same pass over memory, writing each particle's squared displacement since the list build
@@ -433,7 +434,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
             omega[i, 1] += hi * ty
             omega[i, 2] += hi * tz
         v2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2]
-        sp = math.sqrt(v2) / limits[1]
+        sp = v2 * limits[8]  # (speed / max speed)², above 1 exactly when the speed is
         ovl[i] = danger if not sp > danger else sp
         if drift:
             vel[i, 0] += hm * fx

@@ -343,7 +343,7 @@ class Simulation:
             self._need_rebuild = False
 
     def _stability_limits(self) -> np.ndarray:
-        """[overlap limit, max speed (m/s), domain lo (3), domain hi (3)] for the kernels."""
+        """[overlap limit, max speed (m/s), domain lo (3), domain hi (3), 1/max speed²] for the kernels."""
         p = self._p
         pts = [p.pos]
         for w in self.walls:
@@ -367,7 +367,7 @@ class Simulation:
                 speeds.append(float(np.linalg.norm(w.motion.velocity))
                               + float(np.linalg.norm(w.motion.angular_velocity)) * reach)
             vmax = 10.0 * max(speeds)
-        return np.array([self.overlap_limit, vmax, *dlo, *dhi], dtype=np.float64)
+        return np.array([self.overlap_limit, vmax, *dlo, *dhi, 1.0 / vmax**2], dtype=np.float64)
 
     @property
     def max_speed(self) -> float:
