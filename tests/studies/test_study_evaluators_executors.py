@@ -55,8 +55,9 @@ def test_dem_evaluator_is_lazy_and_explains_itself() -> None:
     ev = make_evaluator("dem:shearer", "smoke", {"wall_length": 1.0})  # building imports nothing
     assert ev.scenario_config({"barrel_ratio": 0.5, "seed": 3, "attempt": 1}) == \
         {"preset": "smoke", "wall_length": 1.0, "barrel_ratio": 0.5, "seed": 3}
-    if importlib.util.find_spec("dem.shearer") is not None:
-        pytest.skip("dem.shearer exists: the unavailable path cannot be exercised")
+    if importlib.util.find_spec("dem.shearer") is not None and hasattr(importlib.import_module("dem.shearer"),
+                                                                        "run_scenario"):
+        pytest.skip("dem.shearer.run_scenario exists: the unavailable path cannot be exercised")
     with pytest.raises(EvaluatorUnavailable, match=SHEARER_MISSING):
         check_available("dem:shearer")
     with pytest.raises(EvaluatorUnavailable, match=SHEARER_MISSING):

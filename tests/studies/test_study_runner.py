@@ -194,8 +194,9 @@ def test_other_study_in_same_dir_is_refused(tmp_path: Path) -> None:
 def test_dem_study_stops_up_front_without_scenario(tmp_path: Path) -> None:
     import importlib.util
 
-    if importlib.util.find_spec("dem.shearer") is not None:
-        pytest.skip("dem.shearer exists")
+    if importlib.util.find_spec("dem.shearer") is not None and hasattr(importlib.import_module("dem.shearer"),
+                                                                        "run_scenario"):
+        pytest.skip("dem.shearer.run_scenario exists")
     rc = drumopt(["study", "run", str(STUDY_DIR / "quickstart.toml"), "--out", str(tmp_path / "q"),
                   "--quiet"])
     assert rc == 2
