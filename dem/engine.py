@@ -31,15 +31,16 @@ STATUS_UNSTABLE = 2
 
 
 @njit(cache=True, parallel=True)
-def kick_drift(p, dt):
-    """v += ½dt F/m, ω += ½dt T/I, x += dt v for free particles; returns max displacement² since the list build."""
+def kick_drift(p, dt, disp2):
+    """v += ½dt F/m, ω += ½dt T/I, x += dt v for free particles; writes each particle's
+    displacement² since the list build into ``disp2`` and returns the largest."""
     # numba loses writes made through namedtuple fields inside prange: use locals
     pos, vel, omega, force, torque = p.pos, p.vel, p.omega, p.force, p.torque
     frozen, inv_mass, inv_inertia, pos0 = p.frozen, p.inv_mass, p.inv_inertia, p.pos_at_build
     n = pos.shape[0]
-    disp2 = np.zeros(n)
     for i in prange(n):
         if frozen[i]:
+            disp2[i] = 0.0
             continue
         im = inv_mass[i]
         ii = inv_inertia[i]
@@ -482,21 +483,19 @@ def _max(a):
 
 @njit(cache=True)
 def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
-            limits, need_forces, ovl):
+            limits, need_forces, ovl, disp2, isum, scratch):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
     Returns ``(status, steps_done, t, pl, wa, wb, rebuilds)``: ``status`` is STATUS_OK, STATUS_NAN or
     STATUS_UNSTABLE (a particle beyond one of ``limits``, checked every step; see
     :func:`particle_forces`; ``ovl`` holds each particle's danger); ``pl`` the current pair
     list and ``wa`` the current wall-contact slots (``wb`` the spare buffer). On return all
-    particles are at a full step (positions, velocities and forces consistent).
+    particles are at a full step (positions, velocities and forces consistent). ``disp2`` (N),
+    ``isum`` (N, 7) and ``scratch`` (N·MAX_MESH_CANDIDATES, 8, or (1, 8) without meshes) are
+    work buffers, kept by the caller so a short call allocates nothing.
     """
     t = t0
     status = STATUS_OK
-    n = p.pos.shape[0]
-    disp2 = np.zeros(n)
-    isum = np.zeros((n, 7))
-    scratch = np.empty((n * MAX_MESH_CANDIDATES if w.mesh_body.shape[0] > 0 else 1, 8))
     if need_forces:
         pair_forces(p, pl, table, rolling_model, dt, isum)
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2, isum,
@@ -506,7 +505,7 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
     done = 0
     rebuilds = 0
     if nsteps > 0:
-        dmax = kick_drift(p, dt)
+        dmax = kick_drift(p, dt, disp2)
     for s in range(nsteps):
         t = t0 + (s + 1) * dt
         if dmax > half_skin2:

@@ -465,9 +465,19 @@ class Simulation:
                 f"{ovl[i]:.3g} × its radius (allowed up to overlap_limit = {self.overlap_limit}); "
                 f"{int(bad.sum())} particles in all — move them apart before running")
 
+    def _work_buffers(self) -> tuple[np.ndarray, ...]:
+        """Per-particle work arrays of the kernels, reused across calls (so run(steps=1) is cheap)."""
+        n = self.n_particles
+        rows = n * engine.MAX_MESH_CANDIDATES if any(isinstance(w, Mesh) for w in self.walls) else 1
+        work = getattr(self, "_work", None)
+        if work is None or work[0].shape[0] != n or work[3].shape[0] != rows:
+            work = (np.zeros(n), np.zeros(n), np.zeros((n, 7)), np.empty((rows, 8)))
+            self._work = work
+        return work
+
     def _advance(self, k: int) -> None:
         a, b = self._slots
-        ovl = np.zeros(self.n_particles)
+        ovl, disp2, isum, scratch = self._work_buffers()
         # a parallel region costs a few µs and far more when the cores are shared: small
         # systems run on one thread (same numbers: the kernels do not depend on threads)
         threads = numba.get_num_threads()
@@ -477,12 +487,12 @@ class Simulation:
             status, done, t, pl, a, b, rebuilds = engine.advance(
                 k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
-                self._limits, self._need_forces, ovl)
+                self._limits, self._need_forces, ovl, disp2, isum, scratch)
         finally:
             numba.set_num_threads(threads)
         self._pl = pl
         self._slots = (a, b)
-        self._ovl = ovl
+        self._ovl = ovl.copy()
         self.n_rebuilds += rebuilds
         self._need_forces = False
         self._steps += done
