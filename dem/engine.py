@@ -63,15 +63,16 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
     """Hertz–Mindlin forces of every listed pair.
 
     The *i* side (the row owner) is summed straight into ``isum[i]`` (force, torque, largest
-    relative overlap); the *j* side goes to the per-pair buffers ``pl.pf`` (force on i, so −pf
-    on j), ``pl.ptj`` (torque on j) and ``pl.povl``, gathered by :func:`particle_forces`.
+    relative overlap — every pair is some particle's i side, so the largest of these covers all
+    pairs); the *j* side goes to the per-pair buffer ``pl.pj`` (force on i, so −that on j, and
+    torque on j), gathered by :func:`particle_forces`.
     """
     # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
     # made through namedtuple fields inside prange, and views/field reads in the loop body
     # would cost atomic reference counts shared by all threads.
     pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
     row_ptr, cols = pl.row_ptr, pl.cols
-    hist, touch, pf, ptj, povl = pl.hist, pl.touch, pl.pf, pl.ptj, pl.povl
+    hist, touch, pj = pl.hist, pl.touch, pl.pj
     n = pos.shape[0]
     for i in prange(n):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -118,9 +119,9 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
                 omega[i, 0] - omega[j, 0], omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2],
                 r_eff, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR], table[ti, tj, P_BETA],
                 table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
-            pf[q, 0] = fx
-            pf[q, 1] = fy
-            pf[q, 2] = fz
+            pj[q, 0] = fx
+            pj[q, 1] = fy
+            pj[q, 2] = fz
             # torque of the tangential force about each centre: −a (n × Ft)
             qx = ny * ftz - nz * fty
             qy = nz * ftx - nx * ftz
@@ -131,12 +132,10 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
             stx += -ai * qx + mx
             sty += -ai * qy + my
             stz += -ai * qz + mz
-            ptj[q, 0] = -aj * qx - mx
-            ptj[q, 1] = -aj * qy - my
-            ptj[q, 2] = -aj * qz - mz
-            o = delta / min(ri, radius[j])
-            povl[q] = o
-            somax = max(somax, o)
+            pj[q, 3] = -aj * qx - mx
+            pj[q, 4] = -aj * qy - my
+            pj[q, 5] = -aj * qz - mz
+            somax = max(somax, delta / min(ri, radius[j]))
         isum[i, 0] = sfx
         isum[i, 1] = sfy
         isum[i, 2] = sfz
@@ -232,7 +231,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
     into ``disp2``."""
     pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
     radius, mass, inv_mass, inv_inertia, mtype, frozen = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype, p.frozen
-    trow_ptr, tpairs, touch, pf, ptj, povl = pl.trow_ptr, pl.tpairs, pl.touch, pl.pf, pl.ptj, pl.povl
+    trow_ptr, tpairs, touch, pj = pl.trow_ptr, pl.tpairs, pl.touch, pl.pj
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
     body_c0, body_vel, body_omega = w.body_c0, w.body_vel, w.body_omega
@@ -276,13 +275,12 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         for r in range(trow_ptr[i], trow_ptr[i + 1]):
             q = tpairs[r]
             if touch[q]:
-                fx -= pf[q, 0]
-                fy -= pf[q, 1]
-                fz -= pf[q, 2]
-                tx += ptj[q, 0]
-                ty += ptj[q, 1]
-                tz += ptj[q, 2]
-                omax = max(omax, povl[q])
+                fx -= pj[q, 0]
+                fy -= pj[q, 1]
+                fz -= pj[q, 2]
+                tx += pj[q, 3]
+                ty += pj[q, 4]
+                tz += pj[q, 5]
         acc = (0, 0, fx, fy, fz, tx, ty, tz, omax)
         x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
         rad = radius[i]
@@ -515,8 +513,7 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
             row_ptr, cols, trow_ptr, tpairs, hist, touch = _rebuild(p, pl, skin, max_cells)
             rebuilds += 1
             npairs = cols.shape[0]
-            pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 3)),
-                          np.zeros((npairs, 3)), np.zeros(npairs))
+            pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 6)))
         pair_forces(p, pl, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum,

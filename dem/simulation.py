@@ -310,7 +310,7 @@ class Simulation:
         d = np.linalg.norm(p.pos[i] - p.pos[j], axis=1)
         ovl = p.radius[i] + p.radius[j] - d
         keep = ovl > 0
-        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.pf[touch][keep]}
+        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.pj[touch, :3][keep]}
 
     @property
     def n_contacts(self) -> int:
@@ -338,8 +338,7 @@ class Simulation:
             p = self._p
             row_ptr, cols, trow_ptr, tpairs, hist, touch = engine._rebuild(p, self._pl, self.skin, self._max_cells())
             n = cols.shape[0]
-            self._pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((n, 3)),
-                                np.zeros((n, 3)), np.zeros(n))
+            self._pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((n, 6)))
             self._need_rebuild = False
 
     def _stability_limits(self) -> np.ndarray:

@@ -18,10 +18,10 @@ material index, frozen flag (uint8: not integrated), positions at the last list 
 
 PairList = namedtuple(
     "PairList",
-    ["row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pf", "ptj", "povl"],
+    ["row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pj"],
 )
-PairList.__doc__ = """Half Verlet list (CSR) with per-pair history, the force on i (``pf``), the
-torque on j (``ptj``) and the relative overlap (``povl``) of each touching pair."""
+PairList.__doc__ = """Half Verlet list (CSR) with per-pair history and, for each touching pair, ``pj``
+(P, 6): the force on i (N; −that on j) and the torque on j (N m), side by side in memory."""
 
 WallSlots = namedtuple("WallSlots", ["obj", "normal", "hist", "count"])
 WallSlots.__doc__ = """Per-particle wall contacts, K slots per particle stored in rows i*K + k:
@@ -43,7 +43,7 @@ def empty_pair_list(n: int) -> PairList:
     z3 = np.zeros((0, 3))
     return PairList(np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(n + 1, np.int64),
                     np.zeros(0, np.int64), np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8),
-                    z3, z3.copy(), np.zeros(0))
+                    np.zeros((0, 6)))
 
 
 def empty_wall_slots(n: int, k: int) -> WallSlots:
