@@ -239,7 +239,6 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
     cyl_body, cyl_point, cyl_axis, cyl_radius = w.cyl_body, w.cyl_point, w.cyl_axis, w.cyl_radius
     cyl_inside, cyl_bounds, cyl_mat = w.cyl_inside, w.cyl_bounds, w.cyl_mat
     mesh_body, mesh_mat, tris, tri_normal = w.mesh_body, w.mesh_mat, w.tris, w.tri_normal
-    tri_edge, tri_vert, edge_tris, vt_ptr, vt_idx = w.tri_edge, w.tri_vert, w.edge_tris, w.vt_ptr, w.vt_idx
     grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris = (w.grid_lo, w.grid_h, w.grid_dims, w.grid_off,
                                                                  w.cell_ptr, w.cell_tris)
     gx, gy, gz = gravity[0], gravity[1], gravity[2]

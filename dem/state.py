@@ -32,8 +32,8 @@ WallArrays = namedtuple(
     ["body_c0", "body_vel", "body_omega",
      "plane_body", "plane_point", "plane_normal", "plane_mat",
      "cyl_body", "cyl_point", "cyl_axis", "cyl_radius", "cyl_inside", "cyl_bounds", "cyl_mat",
-     "mesh_body", "mesh_mat", "tris", "tri_normal", "tri_edge", "tri_vert", "edge_tris",
-     "vt_ptr", "vt_idx", "grid_lo", "grid_h", "grid_dims", "grid_off", "cell_ptr", "cell_tris"],
+     "mesh_body", "mesh_mat", "tris", "tri_normal",
+     "grid_lo", "grid_h", "grid_dims", "grid_off", "cell_ptr", "cell_tris"],
 )
 WallArrays.__doc__ = """All wall primitives, packed (see dem.walls)."""
 

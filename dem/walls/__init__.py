@@ -149,25 +149,13 @@ def pack_walls(walls: list, margin: float) -> WallArrays:
 
     mesh_body = np.array([body(w.motion) for w in meshes], i64)
     mesh_mat = np.array([w.material for w in meshes], i64)
-    tris, tnorm, tedge, tvert, etris = [], [], [], [], []
+    tris, tnorm = [], []
     glo, gh, gdims, goff, cptr, ctris = [], [], [], [], [np.zeros(1, i64)], []
-    t_off = e_off = v_off = cell_off = 0
-    vt_lists: list[np.ndarray] = []
+    t_off = cell_off = 0
     for w in meshes:
         topo = w.topology
-        m = topo.tri_vertices.shape[0]
         tris.append(topo.vertices[topo.tri_vertices])
         tnorm.append(topo.normals)
-        tedge.append(topo.tri_edges + e_off)
-        tvert.append(topo.tri_vertices + v_off)
-        et = topo.edge_triangles.copy()
-        et[et >= 0] += t_off
-        etris.append(et)
-        # vertex -> incident triangles (CSR, assembled below)
-        nv = topo.vertices.shape[0]
-        order = np.argsort(topo.tri_vertices.ravel(), kind="stable")
-        counts = np.bincount(topo.tri_vertices.ravel(), minlength=nv)
-        vt_lists.append((counts, (order // 3) + t_off))
         lo, h, dims, ptr, idx = _mesh_grid(topo, margin)
         glo.append(lo)
         gh.append(h)
@@ -176,17 +164,7 @@ def pack_walls(walls: list, margin: float) -> WallArrays:
         cptr.append(ptr[1:] + cptr[-1][-1])
         ctris.append(idx + t_off)
         cell_off += int(np.prod(dims))
-        t_off += m
-        e_off += topo.edge_vertices.shape[0]
-        v_off += nv
-    if vt_lists:
-        counts = np.concatenate([c for c, _ in vt_lists])
-        vt_idx = np.concatenate([x for _, x in vt_lists]).astype(i64)
-    else:
-        counts = np.zeros(0, i64)
-        vt_idx = np.zeros(0, i64)
-    vt_ptr = np.zeros(counts.size + 1, i64)
-    vt_ptr[1:] = np.cumsum(counts)
+        t_off += topo.tri_vertices.shape[0]
 
     def cat(parts, shape, dtype=float):
         return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape, dtype), dtype=dtype)
@@ -199,8 +177,7 @@ def pack_walls(walls: list, margin: float) -> WallArrays:
         plane_body, np.ascontiguousarray(plane_point), np.ascontiguousarray(plane_normal), plane_mat,
         cyl_body, np.ascontiguousarray(cyl_point), np.ascontiguousarray(cyl_axis), cyl_radius, cyl_inside,
         np.ascontiguousarray(cyl_bounds), cyl_mat,
-        mesh_body, mesh_mat, cat(tris, (0, 3, 3)), cat(tnorm, (0, 3)), cat(tedge, (0, 3), i64),
-        cat(tvert, (0, 3), i64), cat(etris, (0, 2), i64), vt_ptr, vt_idx,
+        mesh_body, mesh_mat, cat(tris, (0, 3, 3)), cat(tnorm, (0, 3)),
         cat([g[None] for g in glo], (0, 3)), np.array(gh, float), cat([g[None] for g in gdims], (0, 3), i64),
         np.array(goff, i64), cat(cptr, (1,), i64), cat(ctris, (0,), i64),
     )
