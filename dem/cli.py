@@ -13,7 +13,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"{s['n_particles']} spheres, dt = {s['dt']:.3g} s ({s['dt_fraction_of_rayleigh']:.2f} x Rayleigh), "
           f"{s['steps']} steps = {s['simulated_time']:.3g} s simulated in {s['wall_time_s']:.1f} s wall "
           f"({s['particle_steps_per_s']:.3g} particle-steps/s); {s['n_contacts']} contacts, "
-          f"mean speed {s['mean_speed']:.3f} m/s")
+          f"mean speed {s['mean_speed']:.3f} m/s (start-up incl. compilation {s['startup_s']:.1f} s)")
     print(f"wrote {args.out}/summary.json" + (f" and {args.out}/vtk/series.pvd" if args.vtk else ""))
     return 0
 

@@ -58,6 +58,9 @@ def run_demo(out: str | os.PathLike, n_particles: int = 1500, duration: float = 
     out.mkdir(parents=True, exist_ok=True)
     sim = build_demo(n_particles, seed)
     t0 = time.perf_counter()
+    sim.run(steps=0)  # compiles the kernels on a first run (cached on disk afterwards)
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
     frames = 20
     steps = int(round(duration / sim.dt))
     every = max(1, steps // frames)
@@ -78,6 +81,7 @@ def run_demo(out: str | os.PathLike, n_particles: int = 1500, duration: float = 
         "n_contacts": sim.n_contacts,
         "mean_speed": float(np.linalg.norm(sim.velocities, axis=1).mean()),
         "wall_time_s": wall,
+        "startup_s": compile_s,
         "particle_steps_per_s": sim.n_particles * sim.steps / wall,
         "seed": seed,
         "host": platform.node(),
