@@ -30,32 +30,36 @@ STATUS_NAN = 1
 STATUS_UNSTABLE = 2
 
 
+@njit(cache=True)
+def _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0):
+    """First half of a velocity-Verlet step for particle i: v += ½dt F/m, ω += ½dt T/I from the
+    stored force and torque, then x += dt v. Returns the displacement² since the list build
+    (inf when it is NaN)."""
+    hm = 0.5 * dt * inv_mass[i]
+    hi = 0.5 * dt * inv_inertia[i]
+    s = 0.0
+    for d in range(3):
+        vel[i, d] += hm * force[i, d]
+        omega[i, d] += hi * torque[i, d]
+        pos[i, d] += dt * vel[i, d]
+        u = pos[i, d] - pos0[i, d]
+        s += u * u
+    return s if s == s else np.inf
+
+
 @njit(cache=True, parallel=True)
 def kick_drift(p, dt, disp2):
-    """v += ½dt F/m, ω += ½dt T/I, x += dt v for free particles; writes each particle's
-    displacement² since the list build into ``disp2`` and returns the largest."""
+    """:func:`_start_step` for every free particle; writes each particle's displacement² since
+    the list build into ``disp2`` and returns the largest."""
     # numba loses writes made through namedtuple fields inside prange: use locals
     pos, vel, omega, force, torque = p.pos, p.vel, p.omega, p.force, p.torque
     frozen, inv_mass, inv_inertia, pos0 = p.frozen, p.inv_mass, p.inv_inertia, p.pos_at_build
-    n = pos.shape[0]
-    for i in prange(n):
+    for i in prange(pos.shape[0]):
         if frozen[i]:
             disp2[i] = 0.0
-            continue
-        im = inv_mass[i]
-        ii = inv_inertia[i]
-        for d in range(3):
-            vel[i, d] += 0.5 * dt * force[i, d] * im
-            omega[i, d] += 0.5 * dt * torque[i, d] * ii
-            pos[i, d] += dt * vel[i, d]
-        s = 0.0
-        for d in range(3):
-            u = pos[i, d] - pos0[i, d]
-            s += u * u
-        if s != s:
-            s = np.inf
-        disp2[i] = s
-    return disp2.max() if n > 0 else 0.0
+        else:
+            disp2[i] = _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0)
+    return _max(disp2)
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
@@ -422,9 +426,9 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         if frozen[i]:
             ovl[i] = danger
             continue
-        hm = 0.5 * dt * inv_mass[i]
-        hi = 0.5 * dt * inv_inertia[i]
         if kick:
+            hm = 0.5 * dt * inv_mass[i]
+            hi = 0.5 * dt * inv_inertia[i]
             vel[i, 0] += hm * fx
             vel[i, 1] += hm * fy
             vel[i, 2] += hm * fz
@@ -435,18 +439,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         sp = v2 * limits[8]  # (speed / max speed)², above 1 exactly when the speed is
         ovl[i] = danger if not sp > danger else sp
         if drift:
-            vel[i, 0] += hm * fx
-            vel[i, 1] += hm * fy
-            vel[i, 2] += hm * fz
-            omega[i, 0] += hi * tx
-            omega[i, 1] += hi * ty
-            omega[i, 2] += hi * tz
-            ss = 0.0
-            for d in range(3):
-                pos[i, d] += dt * vel[i, d]
-                u = pos[i, d] - pos0[i, d]
-                ss += u * u
-            disp2[i] = ss if ss == ss else np.inf
+            disp2[i] = _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0)
     return 0
 
 

@@ -152,9 +152,6 @@ class Simulation:
         e = empty_wall_slots(n, engine.MAX_WALL_CONTACTS)
         return type(s)(*(np.concatenate([a, b]) for a, b in zip(s, e)))
 
-    def _motion_kw(self, center, velocity, angular_velocity) -> Motion:
-        return Motion.make(center, velocity, angular_velocity)
-
     def add_plane(self, point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material: str = "steel",
                   velocity=None, angular_velocity=None, center=None) -> int:
         """Add an infinite plane through ``point`` whose ``normal`` points into the domain."""
@@ -491,7 +488,7 @@ class Simulation:
             numba.set_num_threads(threads)
         self._pl = pl
         self._slots = (a, b)
-        self._ovl = ovl.copy()
+        self._ovl = ovl  # a work buffer: valid until the next call
         self.n_rebuilds += rebuilds
         self._need_forces = False
         self._steps += done
@@ -541,4 +538,5 @@ class Simulation:
                 files.append(mname)
         self._vtk_frames.append((self._time, files))
         entries = [(t, f) for t, fs in self._vtk_frames for f in fs]
-        return vtk.write_pvd(d / "series.pvd", entries) or d / "series.pvd"
+        vtk.write_pvd(d / "series.pvd", entries)
+        return d / "series.pvd"
