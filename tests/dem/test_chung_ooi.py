@@ -31,7 +31,6 @@ from __future__ import annotations
 import functools
 import math
 
-import numba
 import numpy as np
 import pytest
 
@@ -45,16 +44,6 @@ M = H.MATERIALS
 DT_CURVE = 0.02
 DT_IMPACT = 0.05
 DT_DEFAULT = 0.2
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # one or two particles: a step costs a few µs on one thread; on two busy cores the
-    # thread hand-off alone costs milliseconds per step
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
 
 
 # =========================================================================== tests 1 and 2

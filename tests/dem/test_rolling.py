@@ -5,13 +5,12 @@ With a rolling torque of magnitude M = μr R Fn opposing the rolling (DESIGN §3
 R* = R), m a = F and I α = −R F − M with a = R α give a = −M R/(I + m R²) = −(5/7) μr g on
 the flat; on a slope θ (gravity tilted, plane fixed) a = (5/7) g (sin θ − μr cos θ) once
 tan θ > μr, and the sphere is held for tan θ < μr. Without resistance it keeps rolling.
-One sphere, one numba thread (see test_walls.py).
+One sphere (run on one thread by the engine's small-system rule).
 """
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 
@@ -21,14 +20,6 @@ from dem.materials import COAL, STEEL, effective_moduli
 R = 0.01
 G = 9.81
 MU_R = 0.1  # coal–steel rolling friction for these tests (default 0.05)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
 
 
 def _rolling_sphere(model, v0, theta=0.0):

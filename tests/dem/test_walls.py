@@ -2,14 +2,12 @@
 vertices (no double counting), a convex ridge, moving meshes (conveyor, turntable, haul
 while turning), Hertz static overlap on every wall type, STL input.
 
-Single spheres only; the tests run numba on one thread (a one-particle step is a few µs
-on one thread and is dominated by thread hand-off on two busy cores).
+Single spheres only (the engine runs such small systems on one thread).
 """
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -21,14 +19,6 @@ from dem.materials import COAL, STEEL, effective_moduli
 
 R = 0.01  # sphere radius, m
 G = 9.81
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
 
 
 def _mass(radius=R, density=COAL.density):
