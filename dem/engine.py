@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .bonds import bond_force, map_bonds
 from .state import PairList
 from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
 from .neighbour import build_pairs, transfer_history
@@ -63,20 +64,22 @@ def kick_drift(p, dt, disp2):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def pair_forces(p, pl, table, rolling_model, dt, isum):
-    """Hertz–Mindlin forces of every listed pair.
+def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
+    """Hertz–Mindlin forces, or parallel-bond forces for intactly bonded pairs, of every listed pair.
 
     The *i* side (the row owner) is summed straight into ``isum[i]`` (force, torque, largest
     relative overlap — every pair is some particle's i side, so the largest of these covers all
     pairs); the *j* side goes to the per-pair buffer ``pl.pj`` (force on i, so −that on j, and
-    torque on j), gathered by :func:`particle_forces`.
+    torque on j), gathered by :func:`particle_forces`. A bond that fails in this step leaves
+    its pair to the contact law from this step on.
     """
     # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
     # made through namedtuple fields inside prange, and views/field reads in the loop body
     # would cost atomic reference counts shared by all threads.
     pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
     row_ptr, cols = pl.row_ptr, pl.cols
-    hist, touch, pj = pl.hist, pl.touch, pl.pj
+    hist, touch, pj, pair_bond = pl.hist, pl.touch, pl.pj, pl.bond
+    bparams, bstate, broken = bonds.params, bonds.state, bonds.broken
     n = pos.shape[0]
     for i in prange(n):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -95,7 +98,9 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
             dz = zi - pos[j, 2]
             rs = ri + radius[j]
             d2 = dx * dx + dy * dy + dz * dz
-            if d2 >= rs * rs:
+            b = pair_bond[q]
+            bonded = b >= 0 and broken[b] == 0
+            if d2 >= rs * rs and not bonded:
                 if touch[q]:
                     touch[q] = 0
                     for k in range(HISTORY_SIZE):
@@ -114,15 +119,24 @@ def pair_forces(p, pl, table, rolling_model, dt, isum):
             vx = vel[i, 0] - vel[j, 0] - (cy * nz - cz * ny)
             vy = vel[i, 1] - vel[j, 1] - (cz * nx - cx * nz)
             vz = vel[i, 2] - vel[j, 2] - (cx * ny - cy * nx)
-            r_eff = ri * radius[j] / rs
             m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
-            ti = mtype[i]
-            tj = mtype[j]
-            fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
-                delta, nx, ny, nz, vx, vy, vz,
-                omega[i, 0] - omega[j, 0], omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2],
-                r_eff, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR], table[ti, tj, P_BETA],
-                table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
+            wx = omega[i, 0] - omega[j, 0]
+            wy = omega[i, 1] - omega[j, 1]
+            wz = omega[i, 2] - omega[j, 2]
+            if bonded:
+                ok, fx, fy, fz, ftx, fty, ftz, mx, my, mz = bond_force(
+                    b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, bparams, bstate, broken)
+                if not ok and delta <= 0.0:  # broke, and the two do not touch
+                    touch[q] = 0
+                    continue
+                bonded = ok
+            if not bonded:
+                ti = mtype[i]
+                tj = mtype[j]
+                fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
+                    delta, nx, ny, nz, vx, vy, vz, wx, wy, wz,
+                    ri * radius[j] / rs, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR],
+                    table[ti, tj, P_BETA], table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
             pj[q, 0] = fx
             pj[q, 1] = fy
             pj[q, 2] = fz
@@ -267,6 +281,11 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         wcyl[k, 0], wcyl[k, 1], wcyl[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
         wcyl[k, 3], wcyl[k, 4], wcyl[k, 5] = rotate(rot, b, cyl_axis[k, 0], cyl_axis[k, 1], cyl_axis[k, 2])
     for i in prange(n):
+        if frozen[i]:  # held: not integrated, no wall contacts, nearly free
+            _store_count(new_count, i, 0)
+            ovl[i] = 0.0
+            disp2[i] = 0.0
+            continue
         m = mass[i]
         fx = m * gx + isum[i, 0]
         fy = m * gy + isum[i, 1]
@@ -423,9 +442,6 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         if (x < limits[2] or y < limits[3] or z < limits[4] or x > limits[5] or y > limits[6]
                 or z > limits[7] or x != x or y != y or z != z):
             danger = 2.0 if x == x and y == y and z == z else np.nan
-        if frozen[i]:
-            ovl[i] = danger
-            continue
         if kick:
             hm = 0.5 * dt * inv_mass[i]
             hi = 0.5 * dt * inv_inertia[i]
@@ -444,7 +460,9 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
 
 
 @njit(cache=True)
-def _rebuild(p, pl, skin, max_cells):
+def _rebuild(p, pl, bonds, skin, max_cells):
+    """A new pair list for the current positions, carrying contact history and mapping bonds;
+    returns its arrays and the number of bonds lost to separation (see :func:`map_bonds`)."""
     row_ptr, cols, trow_ptr, tpairs = build_pairs(p.pos, p.radius, p.frozen, skin, max_cells)
     npairs = cols.shape[0]
     hist = np.empty((npairs, HISTORY_SIZE))
@@ -454,8 +472,10 @@ def _rebuild(p, pl, skin, max_cells):
         for k in range(HISTORY_SIZE):
             if hist[q, k] != 0.0:
                 touch[q] = 1
+    pair_bond = np.empty(npairs, np.int64)
+    lost = map_bonds(row_ptr, cols, p.frozen, bonds.ptr, bonds.j, bonds.broken, pair_bond)
     p.pos_at_build[:, :] = p.pos
-    return row_ptr, cols, trow_ptr, tpairs, hist, touch
+    return PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 6)), pair_bond), lost
 
 
 @njit(cache=True)
@@ -472,7 +492,7 @@ def _max(a):
 
 
 @njit(cache=True)
-def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
+def advance(nsteps, p, pl, bonds, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
             limits, need_forces, ovl, disp2, isum, scratch):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
@@ -487,8 +507,10 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
     t = t0
     status = STATUS_OK
     if need_forces:
-        pair_forces(p, pl, table, rolling_model, dt, isum)
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, False, False, ovl, disp2, isum,
+        # forces at the current state without advancing it: a zero step leaves the incremental
+        # springs (tangential, rolling, bonds) where they are
+        pair_forces(p, pl, bonds, table, rolling_model, 0.0, isum)
+        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2, isum,
                         limits, scratch)
         wa, wb = wb, wa
     half_skin2 = 0.25 * skin * skin
@@ -502,11 +524,9 @@ def advance(nsteps, p, pl, w, wa, wb, table, gravity, rolling_model, dt, t0, ski
             if not math.isfinite(dmax):
                 status = STATUS_NAN
                 break
-            row_ptr, cols, trow_ptr, tpairs, hist, touch = _rebuild(p, pl, skin, max_cells)
+            pl, lost = _rebuild(p, pl, bonds, skin, max_cells)
             rebuilds += 1
-            npairs = cols.shape[0]
-            pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 6)))
-        pair_forces(p, pl, table, rolling_model, dt, isum)
+        pair_forces(p, pl, bonds, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum,
                         limits, scratch)

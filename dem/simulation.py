@@ -15,7 +15,8 @@ from . import engine
 from .contact import ROLLING_MODELS
 from .geometry.mesh import MeshTopology
 from .materials import Interaction, Material, MaterialTable, rayleigh_time
-from .state import ParticleArrays, PairList, empty_pair_list, empty_wall_slots
+from . import bonds as bondlib
+from .state import Bonds, ParticleArrays, empty_bonds, empty_pair_list, empty_wall_slots
 from .walls import Cylinder, Mesh, Motion, Plane, pack_walls, unit3, vec3
 
 
@@ -93,7 +94,9 @@ class Simulation:
         self._p = ParticleArrays(z, z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(n), np.zeros(n),
                                  np.zeros(n), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.uint8),
                                  z.copy())
-        self._pl: PairList = empty_pair_list(0)
+        self._pl = empty_pair_list(0)
+        self._bonds: Bonds = empty_bonds(0)
+        self._bond_dt: float | None = None  # time-step limit of the bonds (s)
         self._slots = (empty_wall_slots(0, engine.MAX_WALL_CONTACTS), empty_wall_slots(0, engine.MAX_WALL_CONTACTS))
         self._wall_arrays = None
         self._table = None
@@ -145,12 +148,151 @@ class Simulation:
             cat([p.frozen, np.zeros(n, np.uint8)]), cat([p.pos_at_build, pos]),
         )
         self._slots = tuple(self._grow_slots(s, n) for s in self._slots)
+        bp = self._bonds.ptr
+        self._bonds = self._bonds._replace(ptr=np.concatenate([bp, np.full(n, bp[-1], np.int64)]))
         self._invalidate()
         return np.arange(first, first + n)
 
     def _grow_slots(self, s, n):
         e = empty_wall_slots(n, engine.MAX_WALL_CONTACTS)
         return type(s)(*(np.concatenate([a, b]) for a, b in zip(s, e)))
+
+    def add_bonds(self, ids=None, *, normal_strength: float, shear_strength: float, gap: float | None = None,
+                  radius_multiplier: float = 1.0, normal_stiffness: float | None = None,
+                  shear_stiffness: float | None = None, damping: float = 0.0) -> int:
+        """Glue with parallel bonds (:mod:`dem.bonds`) every pair among ``ids`` (default: all
+        particles) whose surfaces are closer than ``gap`` (m; default 0.1 × the smallest radius,
+        at most the Verlet skin); returns the number of new bonds.
+
+        ``normal_strength`` σc and ``shear_strength`` τc (Pa); bond radius λ·min(R1, R2) with
+        λ = ``radius_multiplier``; stiffness per unit area (N/m³): ``normal_stiffness`` kn,
+        default E/(R1 + R2) with E the mean Young's modulus of the two materials (PFC's
+        convention), ``shear_stiffness`` ks, default kn/(2(1 + ν)); ``damping`` ratio ζ of
+        critical (default 0). Pairs already bonded are left as they are.
+        """
+        n = self.n_particles
+        if n == 0:
+            raise ValueError("no particles to bond: call add_spheres first")
+        for name, v in (("normal_strength", normal_strength), ("shear_strength", shear_strength)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive stress in Pa (got {v!r})")
+        if not (math.isfinite(radius_multiplier) and 0 < radius_multiplier <= 1.0):
+            raise ValueError(f"radius_multiplier must lie in (0, 1] (got {radius_multiplier!r})")
+        if not (0.0 <= damping <= 1.0):
+            raise ValueError(f"damping must lie in [0, 1] (ratio of critical; got {damping!r})")
+        for name, v in (("normal_stiffness", normal_stiffness), ("shear_stiffness", shear_stiffness)):
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive stiffness per unit area in N/m³ (got {v!r})")
+        sel = np.arange(n) if ids is None else np.unique(np.asarray(ids, dtype=np.int64))
+        if sel.size and (sel[0] < 0 or sel[-1] >= n):
+            raise ValueError(f"ids must be particle ids in [0, {n - 1}]")
+        p = self._p
+        rmin = float(p.radius[sel].min()) if sel.size else 0.0
+        gap = 0.1 * rmin if gap is None else float(gap)
+        if not (math.isfinite(gap) and 0 <= gap <= self.skin):
+            raise ValueError(f"gap must lie in [0, skin = {self.skin:.4g} m] so that bonded pairs stay in the "
+                             f"neighbour list (got {gap!r})")
+        i, j = bondlib.find_bond_pairs(p.pos[sel], p.radius[sel], gap)
+        i, j = sel[i], sel[j]
+        old = self._bonds
+        key_old = old.i * n + old.j
+        fresh = ~np.isin(i * n + j, key_old)
+        i, j = i[fresh], j[fresh]
+        names = self.materials.names
+        e = np.array([self.materials[names[int(k)]].youngs_modulus for k in range(len(names))])
+        nu = np.array([self.materials[names[int(k)]].poisson_ratio for k in range(len(names))])
+        ti, tj = p.mtype[i], p.mtype[j]
+        kn = (0.5 * (e[ti] + e[tj]) / (p.radius[i] + p.radius[j]) if normal_stiffness is None
+              else np.full(i.size, float(normal_stiffness)))
+        ks = (kn / (2.0 * (1.0 + 0.5 * (nu[ti] + nu[tj]))) if shear_stiffness is None
+              else np.full(i.size, float(shear_stiffness)))
+        rb, _, _ = bondlib.bond_geometry(p.radius, i, j, radius_multiplier)
+        params = np.column_stack([rb, kn, ks, np.full(i.size, float(normal_strength)),
+                                  np.full(i.size, float(shear_strength)), np.full(i.size, float(damping))])
+        bi, bj = np.concatenate([old.i, i]), np.concatenate([old.j, j])
+        order = np.lexsort((bj, bi))
+        ptr = np.zeros(n + 1, np.int64)
+        np.add.at(ptr, bi + 1, 1)
+        self._bonds = Bonds(bi[order], bj[order], np.cumsum(ptr),
+                            np.concatenate([old.params, params])[order],
+                            np.concatenate([old.state, np.zeros((i.size, bondlib.N_STATE))])[order],
+                            np.concatenate([old.broken, np.zeros(i.size, np.uint8)])[order])
+        self._bond_dt = None
+        self._need_rebuild = True
+        if self._dt_user is None and self._steps == 0:
+            self._dt = None
+        return int(i.size)
+
+    @property
+    def n_bonds(self) -> int:
+        """Number of intact bonds."""
+        return int(np.count_nonzero(self._bonds.broken == bondlib.BROKEN_INTACT))
+
+    @property
+    def bonds(self) -> dict[str, np.ndarray]:
+        """Every bond ever made: ``i``, ``j``, ``broken`` (0 intact, 1 by stress, 2 drifted apart),
+        ``normal_force`` (N, > 0 compressive), ``shear_force`` (3, N on i), ``twist`` (N m),
+        ``bending`` (3, N m on i), ``radius`` (m)."""
+        b = self._bonds
+        return {"i": b.i.copy(), "j": b.j.copy(), "broken": b.broken.copy(), "normal_force": b.state[:, 0].copy(),
+                "shear_force": b.state[:, 1:4].copy(), "twist": b.state[:, 4].copy(),
+                "bending": b.state[:, 5:8].copy(), "radius": b.params[:, bondlib.B_RADIUS].copy()}
+
+    def bonds_per_particle(self, intact: bool = True) -> np.ndarray:
+        """Number of (intact, or all ever made) bonds of each particle."""
+        b = self._bonds
+        keep = (b.broken == bondlib.BROKEN_INTACT) if intact else np.ones(b.i.size, bool)
+        return (np.bincount(b.i[keep], minlength=self.n_particles)
+                + np.bincount(b.j[keep], minlength=self.n_particles))
+
+    @property
+    def bond_time_step(self) -> float:
+        """Oscillation period 2π/ω_max (s) of the stiffest bonded mode (inf without bonds);
+        ``dt`` takes dt_fraction of it. ω_max² is bounded as Gershgorin's theorem bounds the
+        largest eigenvalue of the mass-scaled bond stiffness: twice the largest diagonal term,
+        Σ kn A / m in translation and Σ (kn I + ks A R_i (R_i + R_j)) / I_p in rotation; the
+        bonds' damping ratio ζ shortens it by √(1 + ζ²) − ζ."""
+        if self._bond_dt is None:
+            b, p = self._bonds, self._p
+            if b.i.size == 0:
+                self._bond_dt = math.inf
+            else:
+                rb = b.params[:, bondlib.B_RADIUS]
+                area, inertia = np.pi * rb**2, 0.25 * np.pi * rb**4
+                k_lin = b.params[:, bondlib.B_KN] * area
+                n = self.n_particles
+                ktr = np.bincount(b.i, k_lin, n) + np.bincount(b.j, k_lin, n)
+                kn_i = b.params[:, bondlib.B_KN] * inertia
+                ks_a = b.params[:, bondlib.B_KS] * area
+                ri, rj = p.radius[b.i], p.radius[b.j]
+                krot = (np.bincount(b.i, kn_i + ks_a * ri * (ri + rj), n)
+                        + np.bincount(b.j, kn_i + ks_a * rj * (ri + rj), n))
+                w2 = 2.0 * np.maximum(ktr * p.inv_mass, krot * p.inv_inertia)
+                # viscous damping ζ narrows the stability limit ω dt < 2 to 2(√(1+ζ²) − ζ)
+                zeta = float(b.params[:, bondlib.B_ZETA].max())
+                self._bond_dt = 2.0 * math.pi / math.sqrt(float(w2.max())) * (math.sqrt(1.0 + zeta**2) - zeta)
+        return self._bond_dt
+
+    def freeze(self, ids) -> None:
+        """Hold particles ``ids`` fixed (at rest, not integrated, no forces computed: nearly free)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        p = self._p
+        p.frozen[ids] = 1
+        for a in (p.vel, p.omega, p.force, p.torque):
+            a[ids] = 0.0
+        self._need_rebuild = True
+
+    def unfreeze(self, ids) -> None:
+        """Release held particles ``ids`` (they start at rest)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        if np.any(self._p.frozen[ids]):
+            self._p.frozen[ids] = 0
+            self._need_rebuild = True
+
+    @property
+    def frozen(self) -> np.ndarray:
+        """Boolean mask of the held particles."""
+        return self._p.frozen.astype(bool)
 
     def add_plane(self, point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material: str = "steel",
                   velocity=None, angular_velocity=None, center=None) -> int:
@@ -240,9 +382,11 @@ class Simulation:
 
     @property
     def dt(self) -> float:
-        """The time step (s): given, or dt_fraction × the Rayleigh time."""
+        """The time step (s): given, or dt_fraction × the smaller of the Rayleigh time and the
+        bonds' stable step (:attr:`bond_time_step`)."""
         if self._dt is None:
-            self._dt = float(self._dt_user) if self._dt_user is not None else self.dt_fraction * self.rayleigh_time
+            self._dt = (float(self._dt_user) if self._dt_user is not None
+                        else self.dt_fraction * min(self.rayleigh_time, self.bond_time_step))
         return self._dt
 
     @property
@@ -299,9 +443,13 @@ class Simulation:
         self._p.omega[ids] = _array(angular_velocities, (3,), len(ids), "angular_velocities")
 
     def contacts(self) -> dict[str, np.ndarray]:
-        """Particle–particle contacts of the last step: ``i``, ``j``, ``overlap`` (m), ``force`` (N on i)."""
+        """Particle–particle contacts of the last step (bonded pairs excluded): ``i``, ``j``,
+        ``overlap`` (m), ``force`` (N on i)."""
         pl, p = self._pl, self._p
-        touch = pl.touch.astype(bool)
+        bonded = np.zeros(pl.cols.size, bool)
+        has = pl.bond >= 0
+        bonded[has] = self._bonds.broken[pl.bond[has]] == bondlib.BROKEN_INTACT
+        touch = pl.touch.astype(bool) & ~bonded
         rows = np.repeat(np.arange(self.n_particles), np.diff(pl.row_ptr))
         i, j = rows[touch], pl.cols[touch]
         d = np.linalg.norm(p.pos[i] - p.pos[j], axis=1)
@@ -332,10 +480,7 @@ class Simulation:
         if self._limits is None:
             self._limits = self._stability_limits()
         if self._need_rebuild:
-            p = self._p
-            row_ptr, cols, trow_ptr, tpairs, hist, touch = engine._rebuild(p, self._pl, self.skin, self._max_cells())
-            n = cols.shape[0]
-            self._pl = PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((n, 6)))
+            self._pl, _ = engine._rebuild(self._p, self._pl, self._bonds, self.skin, self._max_cells())
             self._need_rebuild = False
 
     def _stability_limits(self) -> np.ndarray:
@@ -481,7 +626,7 @@ class Simulation:
             numba.set_num_threads(1)
         try:
             status, done, t, pl, a, b, rebuilds = engine.advance(
-                k, self._p, self._pl, self._wall_arrays, a, b, self._table, self.gravity,
+                k, self._p, self._pl, self._bonds, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
                 self._limits, self._need_forces, ovl, disp2, isum, scratch)
         finally:
@@ -516,9 +661,10 @@ class Simulation:
                 f"(now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")
 
     # ------------------------------------------------------------------ output
-    def write_vtk(self, directory: str | os.PathLike) -> Path:
+    def write_vtk(self, directory: str | os.PathLike, fields: dict[str, np.ndarray] | None = None) -> Path:
         """Write the current frame for ParaView (particles .vtp, each mesh .vtp) and update
-        ``series.pvd`` in ``directory``; returns the .pvd path."""
+        ``series.pvd`` in ``directory``; returns the .pvd path. ``fields``: extra per-particle
+        arrays (n or n×3) to write, e.g. an excavated flag."""
         from .io import vtk
 
         d = Path(directory)
@@ -529,7 +675,9 @@ class Simulation:
         name = f"particles_{frame:05d}.vtp"
         vtk.write_particles(d / name, p.pos, p.radius, {
             "velocity": p.vel, "angular_velocity": p.omega,
-            "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64)})
+            "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64),
+            "bonds": self.bonds_per_particle().astype(np.float64),
+            **{k: np.asarray(v, dtype=np.float64) for k, v in (fields or {}).items()}})
         files.append(name)
         for k, w in enumerate(self.walls):
             if isinstance(w, Mesh):

@@ -18,10 +18,16 @@ material index, frozen flag (uint8: not integrated), positions at the last list 
 
 PairList = namedtuple(
     "PairList",
-    ["row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pj"],
+    ["row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pj", "bond"],
 )
 PairList.__doc__ = """Half Verlet list (CSR) with per-pair history and, for each touching pair, ``pj``
-(P, 6): the force on i (N; −that on j) and the torque on j (N m), side by side in memory."""
+(P, 6): the force on i (N; −that on j) and the torque on j (N m), side by side in memory;
+``bond`` (P): index of the pair's intact bond or −1."""
+
+Bonds = namedtuple("Bonds", ["i", "j", "ptr", "params", "state", "broken"])
+Bonds.__doc__ = """Parallel bonds sorted by (i, j), i < j: ``ptr`` (N+1) CSR over i; ``params`` (B, 6):
+bond radius m, kn and ks N/m³, σc and τc Pa, damping ratio; ``state`` (B, 8) forces and
+moments; ``broken`` (B) uint8 (0 intact; see :mod:`dem.bonds`)."""
 
 WallSlots = namedtuple("WallSlots", ["obj", "normal", "hist", "count"])
 WallSlots.__doc__ = """Per-particle wall contacts, K slots per particle stored in rows i*K + k:
@@ -43,7 +49,16 @@ def empty_pair_list(n: int) -> PairList:
     z3 = np.zeros((0, 3))
     return PairList(np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(n + 1, np.int64),
                     np.zeros(0, np.int64), np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8),
-                    np.zeros((0, 6)))
+                    np.zeros((0, 6)), np.zeros(0, np.int64))
+
+
+def empty_bonds(n: int) -> Bonds:
+    """No bonds, for ``n`` particles."""
+    from .bonds import N_PARAMS, N_STATE
+
+    z = np.zeros(0, np.int64)
+    return Bonds(z, z.copy(), np.zeros(n + 1, np.int64), np.zeros((0, N_PARAMS)), np.zeros((0, N_STATE)),
+                 np.zeros(0, np.uint8))
 
 
 def empty_wall_slots(n: int, k: int) -> WallSlots:

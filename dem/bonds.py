@@ -1,0 +1,166 @@
+"""Parallel bonds (Potyondy & Cundall 2004; EDEM's bonded-particle model), DESIGN §3.3.
+
+A bond glues two particles with a cylinder of radius R_B = λ·min(R1, R2) at their contact
+point: area A = πR_B², I = πR_B⁴/4, J = 2I. Its normal force, shear force, twisting and
+bending moments are built *incrementally* from the relative motion, with normal and shear
+stiffness per unit area kn, ks (N/m³):
+
+    ΔFn = −kn A Δun,   ΔFt = −ks A Δut,   ΔMn = −ks J Δθn,   ΔMt = −kn I Δθt
+
+(the shear force and bending moment are rotated onto the current bond plane each step, as
+the Hertz–Mindlin tangential spring is). The bond breaks, for ever, when
+
+    σ = −Fn/A + |Mt| R_B / I > σc      or      τ = |Ft|/A + |Mn| R_B / J > τc
+
+(Fn > 0 in compression). A bonded pair does not also feel the Hertz contact; once broken it
+does. An optional viscous damping (ratio ζ of the critical damping of the bond's normal and
+shear springs, default 0 as in Potyondy & Cundall) acts on the relative velocity.
+
+Data: :class:`dem.state.Bonds` (bonds sorted by (i, j) with i < j, a CSR ``ptr`` over i);
+the pair list carries, for each pair, the index of its bond or −1 (:func:`map_bonds`), so
+the bond force is computed in the same pass as the contacts, by the pair's owner.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contact import FASTMATH
+
+# columns of Bonds.params
+B_RADIUS, B_KN, B_KS, B_SIGMA, B_TAU, B_ZETA = 0, 1, 2, 3, 4, 5
+N_PARAMS = 6
+# columns of Bonds.state: Fn (N, > 0 compressive), Ft (3, N, on i), Mn (N m, twist on i),
+# Mt (3, N m, bending on i)
+N_STATE = 8
+BROKEN_INTACT = 0
+BROKEN_STRESS = 1
+BROKEN_SEPARATED = 2  # the two particles drifted beyond the neighbour-list reach while bonded
+
+
+@njit(cache=True)
+def _to_plane(state, b, k, nx, ny, nz):
+    """Rotate the 3-vector state[b, k:k+3] onto the plane normal to n, keeping its length."""
+    x, y, z = state[b, k], state[b, k + 1], state[b, k + 2]
+    old2 = x * x + y * y + z * z
+    if old2 > 0.0:
+        c = x * nx + y * ny + z * nz
+        x -= c * nx
+        y -= c * ny
+        z -= c * nz
+        new2 = x * x + y * y + z * z
+        if new2 > 0.0:
+            s = math.sqrt(old2 / new2)
+            x *= s
+            y *= s
+            z *= s
+    return x, y, z
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def bond_force(b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, params, state, broken):
+    """Advance bond ``b`` by one step and return the load on particle *i*.
+
+    ``n`` unit normal from *j* to *i*; ``v`` velocity of *i* relative to *j* at the bond
+    centre (m/s); ``w`` = ω_i − ω_j (rad/s); ``m_eff`` (kg) for the damping. Updates
+    ``state[b]`` and, when the bond fails, ``broken[b]``. Returns ``(ok, fx, fy, fz, ftx, fty,
+    ftz, mx, my, mz)``: ``ok`` False when the bond broke in this step (then the load is zero),
+    the total force on *i* (N), its shear part (N, for the lever-arm torque), and the bond
+    moment on *i* (N m) — the same layout as :func:`dem.contact.hertz_mindlin`.
+    """
+    rb = params[b, B_RADIUS]
+    kn = params[b, B_KN]
+    ks = params[b, B_KS]
+    area = math.pi * rb * rb
+    inertia = 0.25 * math.pi * rb ** 4
+    polar = 2.0 * inertia
+    vn = vx * nx + vy * ny + vz * nz
+    vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+    wn = wx * nx + wy * ny + wz * nz
+    wtx, wty, wtz = wx - wn * nx, wy - wn * ny, wz - wn * nz
+    # normal force (compression positive), shear force, twisting and bending moments on i
+    fn = state[b, 0] - kn * area * vn * dt
+    ftx, fty, ftz = _to_plane(state, b, 1, nx, ny, nz)
+    ftx -= ks * area * vtx * dt
+    fty -= ks * area * vty * dt
+    ftz -= ks * area * vtz * dt
+    mn = state[b, 4] - ks * polar * wn * dt
+    mtx, mty, mtz = _to_plane(state, b, 5, nx, ny, nz)
+    mtx -= kn * inertia * wtx * dt
+    mty -= kn * inertia * wty * dt
+    mtz -= kn * inertia * wtz * dt
+    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    mt = math.sqrt(mtx * mtx + mty * mty + mtz * mtz)
+    sigma = -fn / area + mt * rb / inertia
+    tau = ft / area + abs(mn) * rb / polar
+    if sigma > params[b, B_SIGMA] or tau > params[b, B_TAU]:
+        broken[b] = BROKEN_STRESS
+        for k in range(N_STATE):
+            state[b, k] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    state[b, 0] = fn
+    state[b, 1] = ftx
+    state[b, 2] = fty
+    state[b, 3] = ftz
+    state[b, 4] = mn
+    state[b, 5] = mtx
+    state[b, 6] = mty
+    state[b, 7] = mtz
+    zeta = params[b, B_ZETA]
+    if zeta > 0.0:
+        cn = 2.0 * zeta * math.sqrt(kn * area * m_eff)
+        ct = 2.0 * zeta * math.sqrt(ks * area * m_eff)
+        fn -= cn * vn
+        ftx -= ct * vtx
+        fty -= ct * vty
+        ftz -= ct * vtz
+    return (True, fn * nx + ftx, fn * ny + fty, fn * nz + ftz, ftx, fty, ftz,
+            mn * nx + mtx, mn * ny + mty, mn * nz + mtz)
+
+
+@njit(cache=True)
+def map_bonds(row_ptr, cols, frozen, bond_ptr, bond_j, broken, pair_bond):
+    """For each pair q of the half list, ``pair_bond[q]`` = index of its intact bond or −1.
+
+    Rows of the pair list and of the bonds are both sorted by j, so one merge per row. An
+    intact bond whose pair is missing from the list while one of its particles is free (they
+    drifted further apart than the list reaches) is marked ``BROKEN_SEPARATED``; returns how
+    many were.
+    """
+    n = row_ptr.shape[0] - 1
+    lost = 0
+    for i in range(n):
+        q = row_ptr[i]
+        qe = row_ptr[i + 1]
+        for q2 in range(q, qe):
+            pair_bond[q2] = -1
+        for b in range(bond_ptr[i], bond_ptr[i + 1]):
+            if broken[b]:
+                continue
+            j = bond_j[b]
+            while q < qe and cols[q] < j:
+                q += 1
+            if q < qe and cols[q] == j:
+                pair_bond[q] = b
+            elif not (frozen[i] and frozen[j]):
+                broken[b] = BROKEN_SEPARATED
+                lost += 1
+    return lost
+
+
+def find_bond_pairs(pos: np.ndarray, radius: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs (i < j) whose surfaces are closer than ``gap`` (m), sorted by (i, j)."""
+    from .neighbour import build_pairs
+
+    n = pos.shape[0]
+    row_ptr, cols, _, _ = build_pairs(pos, radius, np.zeros(n, np.uint8), float(gap), max(64 * n, 1_000_000))
+    rows = np.repeat(np.arange(n), np.diff(row_ptr))
+    return rows.astype(np.int64), cols.astype(np.int64)
+
+
+def bond_geometry(radius: np.ndarray, i: np.ndarray, j: np.ndarray, radius_multiplier: float):
+    """Bond radius R_B = λ min(R_i, R_j) (m), area (m²) and second moment I (m⁴) of each bond."""
+    rb = radius_multiplier * np.minimum(radius[i], radius[j])
+    return rb, np.pi * rb**2, 0.25 * np.pi * rb**4
