@@ -150,12 +150,15 @@ def map_bonds(row_ptr, cols, frozen, bond_ptr, bond_j, broken, pair_bond):
     return lost
 
 
-def find_bond_pairs(pos: np.ndarray, radius: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
-    """All pairs (i < j) whose surfaces are closer than ``gap`` (m), sorted by (i, j)."""
+def find_bond_pairs(pos: np.ndarray, radius: np.ndarray, gap: float,
+                    clump: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs (i < j) whose surfaces are closer than ``gap`` (m), sorted by (i, j); members of
+    one clump (``clump`` ids ≥ 0 equal) are never paired."""
     from .neighbour import build_pairs
 
     n = pos.shape[0]
-    row_ptr, cols, _, _ = build_pairs(pos, radius, np.zeros(n, np.uint8), float(gap), max(64 * n, 1_000_000))
+    clump = np.full(n, -1, np.int64) if clump is None else np.ascontiguousarray(clump, dtype=np.int64)
+    row_ptr, cols, _, _ = build_pairs(pos, radius, np.zeros(n, np.uint8), clump, float(gap), max(64 * n, 1_000_000))
     rows = np.repeat(np.arange(n), np.diff(row_ptr))
     return rows.astype(np.int64), cols.astype(np.int64)
 

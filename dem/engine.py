@@ -5,7 +5,10 @@ Plain numba functions over structure-of-arrays data (see :mod:`dem.state`). One 
 1. half kick + drift of every free particle (velocity Verlet, as LIGGGHTS ``nve/sphere``);
 2. rebuild the half Verlet list when a particle has moved more than half the skin;
 3. pair forces, one pair at a time, into per-pair buffers (deterministic, no atomics);
-4. per particle: gather pair forces, wall contacts, gravity; second half kick.
+4. per particle: gather pair forces, wall contacts, gravity; second half kick;
+5. only when there are clumps: :func:`dem.rigid.clump_update` reduces the member forces into
+   their clumps, integrates the clumps and places the members (which steps 1 and 4 moved as
+   if free; that work is overwritten, keeping the sphere kernels free of clump branches).
 
 ``advance`` runs many steps in one compiled call, so a Python call costs little more
 than its steps.
@@ -21,6 +24,7 @@ from .bonds import bond_force, map_bonds
 from .state import PairList
 from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
 from .neighbour import build_pairs, transfer_history
+from .rigid import clump_update
 from .walls.kernels import body_transforms, closest_point_triangle, rotate, to_body
 
 MAX_WALL_CONTACTS = 8
@@ -463,7 +467,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
 def _rebuild(p, pl, bonds, skin, max_cells):
     """A new pair list for the current positions, carrying contact history and mapping bonds;
     returns its arrays and the number of bonds lost to separation (see :func:`map_bonds`)."""
-    row_ptr, cols, trow_ptr, tpairs = build_pairs(p.pos, p.radius, p.frozen, skin, max_cells)
+    row_ptr, cols, trow_ptr, tpairs = build_pairs(p.pos, p.radius, p.frozen, p.clump, skin, max_cells)
     npairs = cols.shape[0]
     hist = np.empty((npairs, HISTORY_SIZE))
     transfer_history(pl.row_ptr, pl.cols, pl.hist, row_ptr, cols, hist)
@@ -492,20 +496,22 @@ def _max(a):
 
 
 @njit(cache=True)
-def advance(nsteps, p, pl, bonds, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
+def advance(nsteps, p, pl, bonds, c, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
             limits, need_forces, ovl, disp2, isum, scratch):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
     Returns ``(status, steps_done, t, pl, wa, wb, rebuilds)``: ``status`` is STATUS_OK, STATUS_NAN or
     STATUS_UNSTABLE (a particle beyond one of ``limits``, checked every step; see
     :func:`particle_forces`; ``ovl`` holds each particle's danger); ``pl`` the current pair
-    list and ``wa`` the current wall-contact slots (``wb`` the spare buffer). On return all
+    list and ``wa`` the current wall-contact slots (``wb`` the spare buffer); ``c`` the clumps
+    (:class:`dem.state.ClumpArrays`, possibly empty). On return all
     particles are at a full step (positions, velocities and forces consistent). ``disp2`` (N),
     ``isum`` (N, 7) and ``scratch`` (N·MAX_MESH_CANDIDATES, 8, or (1, 8) without meshes) are
     work buffers, kept by the caller so a short call allocates nothing.
     """
     t = t0
     status = STATUS_OK
+    clumps = c.mass.shape[0] > 0
     if need_forces:
         # forces at the current state without advancing it: a zero step leaves the incremental
         # springs (tangential, rolling, bonds) where they are
@@ -513,11 +519,16 @@ def advance(nsteps, p, pl, bonds, w, wa, wb, table, gravity, rolling_model, dt, 
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2, isum,
                         limits, scratch)
         wa, wb = wb, wa
+        if clumps:
+            clump_update(c, p, gravity, dt, True, False, False, disp2)
     half_skin2 = 0.25 * skin * skin
     done = 0
     rebuilds = 0
     if nsteps > 0:
         dmax = kick_drift(p, dt, disp2)
+        if clumps:
+            clump_update(c, p, gravity, dt, False, False, True, disp2)
+            dmax = _max(disp2)
     for s in range(nsteps):
         t = t0 + (s + 1) * dt
         if dmax > half_skin2:
@@ -531,6 +542,8 @@ def advance(nsteps, p, pl, bonds, w, wa, wb, table, gravity, rolling_model, dt, 
         particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum,
                         limits, scratch)
         wa, wb = wb, wa
+        if clumps:
+            clump_update(c, p, gravity, dt, True, True, more, disp2)
         done = s + 1
         if more:
             dmax = _max(disp2)

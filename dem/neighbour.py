@@ -3,7 +3,8 @@
 ``build_pairs`` returns, for every particle *i*, the particles *j > i* closer than
 ``r_i + r_j + skin``: ``row_ptr`` (N+1) and ``cols`` (P). The transposed incidence
 (pairs in which a particle is the *j* side) is ``trow_ptr``/``tpairs``. Pairs whose two
-particles are both frozen are dropped. Contact history is carried from the previous list
+particles are both frozen are dropped, and so are pairs of members of one clump (``clump``
+id ≥ 0 equal; −1 marks a free sphere). Contact history is carried from the previous list
 by :func:`transfer_history`.
 """
 from __future__ import annotations
@@ -85,13 +86,14 @@ def _candidates(dims, cell_of, start, cap):
 
 
 @njit(cache=True, parallel=True)
-def _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf, counts):
+def _scan(pos, radius, frozen, clump, skin, dims, cell_of, start, members, cap_ptr, buf, counts):
     """Neighbours j > i within r_i + r_j + skin of each particle, into ``buf`` rows (sorted)."""
     n = pos.shape[0]
     for i in prange(n):
         cx, cy, cz = _cell_coords(cell_of[i], dims)
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
         fi = frozen[i]
+        ci = clump[i]
         k = 0
         base = cap_ptr[i]
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
@@ -100,7 +102,7 @@ def _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf
                 # the cells cz-1..cz+1 of one column are contiguous in ``members``
                 for m in range(start[b + max(cz - 1, 0)], start[b + min(cz + 2, dims[2])]):
                     j = members[m]
-                    if j <= i or (fi and frozen[j]):
+                    if j <= i or (fi and frozen[j]) or (ci >= 0 and clump[j] == ci):
                         continue
                     dx = xi - pos[j, 0]
                     dy = yi - pos[j, 1]
@@ -115,7 +117,7 @@ def _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf
 
 
 @njit(cache=True)
-def build_pairs(pos, radius, frozen, skin, max_cells):
+def build_pairs(pos, radius, frozen, clump, skin, max_cells):
     """Half neighbour list (CSR) of all pairs within r_i + r_j + skin (m)."""
     n = pos.shape[0]
     cell_size = 2.0 * radius.max() + skin if n > 0 else 1.0
@@ -128,7 +130,7 @@ def build_pairs(pos, radius, frozen, skin, max_cells):
         cap_ptr[i + 1] += cap_ptr[i]
     buf = np.empty(cap_ptr[n], np.int64)
     row_ptr = np.zeros(n + 1, np.int64)
-    _scan(pos, radius, frozen, skin, dims, cell_of, start, members, cap_ptr, buf, row_ptr)
+    _scan(pos, radius, frozen, clump, skin, dims, cell_of, start, members, cap_ptr, buf, row_ptr)
     for i in range(n):
         row_ptr[i + 1] += row_ptr[i]
     cols = np.empty(row_ptr[n], np.int64)

@@ -12,11 +12,12 @@ import numba
 import numpy as np
 
 from . import engine
+from .clumps import DEFAULT_SCALE, quat_mul, quat_to_matrix, resolve_shape
 from .contact import ROLLING_MODELS
 from .geometry.mesh import MeshTopology
 from .materials import Interaction, Material, MaterialTable, rayleigh_time
 from . import bonds as bondlib
-from .state import Bonds, ParticleArrays, empty_bonds, empty_pair_list, empty_wall_slots
+from .state import Bonds, ClumpArrays, ParticleArrays, empty_bonds, empty_clumps, empty_pair_list, empty_wall_slots
 from .walls import Cylinder, Mesh, Motion, Plane, pack_walls, unit3, vec3
 
 
@@ -41,8 +42,18 @@ def _array(value, shape_tail: tuple[int, ...], n: int | None, name: str) -> np.n
     return np.ascontiguousarray(a)
 
 
+def _rows(value, n=1):
+    """A 1-d value as ``n`` equal rows (one vector for all clumps)."""
+    a = np.asarray(value, dtype=np.float64)
+    return np.broadcast_to(a, (n, a.shape[0])) if a.ndim == 1 else a
+
+
 class Simulation:
-    """A DEM simulation of spheres and rigid walls (SI units throughout).
+    """A DEM simulation of spheres, rigid multi-sphere clumps and rigid walls (SI units throughout).
+
+    Particles are spheres: free ones (:meth:`add_spheres`) and the member spheres of clumps
+    (:meth:`add_clumps`); the per-particle properties (``positions``, ``velocities``, …)
+    cover both, members included, and the ``clump_*`` properties describe the clumps.
 
     Parameters: ``gravity`` (m/s²); ``dt`` (s) or ``None`` for ``dt_fraction`` × the
     Rayleigh time of the smallest particle; ``rolling_model`` one of ``"epsd2"``
@@ -93,7 +104,8 @@ class Simulation:
         z = np.zeros((n, 3))
         self._p = ParticleArrays(z, z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(n), np.zeros(n),
                                  np.zeros(n), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.uint8),
-                                 z.copy())
+                                 z.copy(), np.zeros(n, np.int64))
+        self._c: ClumpArrays = empty_clumps()
         self._pl = empty_pair_list(0)
         self._bonds: Bonds = empty_bonds(0)
         self._bond_dt: float | None = None  # time-step limit of the bonds (s)
@@ -137,6 +149,10 @@ class Simulation:
                                                                             "angular_velocities")
         mass = mat.density * 4.0 / 3.0 * np.pi * rad**3
         inertia = 0.4 * mass * rad**2
+        return self._append_particles(pos, vel, omg, rad, mass, 1.0 / inertia, material, np.full(n, -1, np.int64))
+
+    def _append_particles(self, pos, vel, omg, rad, mass, inv_inertia, material, clump) -> np.ndarray:
+        n = pos.shape[0]
         mt = np.full(n, self.materials.index(material), np.int64)
         p = self._p
         first = p.pos.shape[0]
@@ -144,14 +160,87 @@ class Simulation:
         self._p = ParticleArrays(
             cat([p.pos, pos]), cat([p.vel, vel]), cat([p.omega, omg]), cat([p.force, np.zeros((n, 3))]),
             cat([p.torque, np.zeros((n, 3))]), cat([p.radius, rad]), cat([p.mass, mass]),
-            cat([p.inv_mass, 1.0 / mass]), cat([p.inv_inertia, 1.0 / inertia]), cat([p.mtype, mt]),
-            cat([p.frozen, np.zeros(n, np.uint8)]), cat([p.pos_at_build, pos]),
+            cat([p.inv_mass, 1.0 / mass]), cat([p.inv_inertia, inv_inertia]), cat([p.mtype, mt]),
+            cat([p.frozen, np.zeros(n, np.uint8)]), cat([p.pos_at_build, pos]), cat([p.clump, clump]),
         )
         self._slots = tuple(self._grow_slots(s, n) for s in self._slots)
         bp = self._bonds.ptr
         self._bonds = self._bonds._replace(ptr=np.concatenate([bp, np.full(n, bp[-1], np.int64)]))
         self._invalidate()
         return np.arange(first, first + n)
+
+    def add_clumps(self, positions, shape="pyramid", material: str = "coal", orientations=None, scale=None,
+                   velocities=None, angular_velocities=None) -> np.ndarray:
+        """Add rigid multi-sphere clumps; returns their clump ids (0, 1, … in order of addition).
+
+        ``positions`` (n,3 m): the clumps' centres of mass. ``shape``: one of
+        ``dem.clumps.SHAPES`` (``"sphere"``, ``"pyramid"``, ``"straight"``, ``"square"``; see
+        :mod:`dem.clumps`) or a list of ``(offset (3,) m, radius m)`` member spheres (re-centred
+        on their centre of mass). ``scale`` (m, scalar or (n,)): the volume-equivalent radius of
+        each clump; default 15 mm for a named shape, and a user shape as given. ``orientations``
+        (n,4 or 4,): unit quaternions (w, x, y, z) turning the shape frame into the world
+        (normalised here; default identity). ``velocities`` (m/s) of the centres and world
+        ``angular_velocities`` (rad/s), (n,3) or (3,).
+
+        The member spheres become particles (ids after the existing ones, each clump's
+        contiguous) that touch walls and other particles but never each other. Mass and
+        inertia are those of the union of the members (overlaps counted once; accuracy in
+        :mod:`dem.clumps`). A member's ``masses`` entry is its clump's mass (the contact law's
+        effective mass, as in EDEM/LIGGGHTS); gravity acts once on each clump.
+        """
+        sh, named = resolve_shape(shape)
+        pos = _array(_rows(positions), (3,), None, "positions")
+        n = pos.shape[0]
+        if scale is None:
+            scale = DEFAULT_SCALE if named else sh.r_eq
+        sc = np.asarray(scale, dtype=np.float64)
+        sc = np.broadcast_to(sc, (n,)).copy() if sc.ndim == 0 else sc
+        if sc.shape != (n,) or not np.all(np.isfinite(sc)) or np.any(sc <= 0):
+            raise ValueError(f"scale must be a positive, finite volume-equivalent radius in m, a scalar or one per "
+                             f"clump ({n},) (got {scale!r})")
+        if orientations is None:
+            quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        else:
+            try:
+                quat = _array(_rows(orientations, n), (4,), n, "orientations")
+            except ValueError as e:
+                raise ValueError(f"{e}: orientations are unit quaternions (w, x, y, z), one per clump or one "
+                                 f"for all") from None
+            norm = np.linalg.norm(quat, axis=1)
+            if np.any(norm < 1e-12):
+                raise ValueError(f"orientations must be unit quaternions (w, x, y, z); clump "
+                                 f"{int(np.argmin(norm))} has norm 0")
+            quat = quat / norm[:, None]
+        vel = np.zeros((n, 3)) if velocities is None else _array(_rows(velocities, n), (3,), n, "velocities")
+        omg = (np.zeros((n, 3)) if angular_velocities is None
+               else _array(_rows(angular_velocities, n), (3,), n, "angular_velocities"))
+        density = self.materials[material].density
+        f = sc / sh.r_eq  # length factor of each clump
+        k = sh.radii.shape[0]
+        mass = density * sh.volume * f**3
+        inertia = density * sh.inertia[None, :] * f[:, None] ** 5
+        qp = quat_mul(quat, np.broadcast_to(sh.q_frame, (n, 4)))  # principal frame → world
+        qp /= np.linalg.norm(qp, axis=1)[:, None]
+        rot = quat_to_matrix(qp)
+        # world angular momentum L = R I Rᵀ ω
+        angmom = np.einsum("nij,nj->ni", rot, inertia * np.einsum("nji,nj->ni", rot, omg))
+        offset = (f[:, None, None] * sh.offsets[None, :, :]).reshape(n * k, 3)
+        r = np.einsum("nij,nkj->nki", rot, offset.reshape(n, k, 3))  # (n, k, 3) world lever arms
+        mpos = (pos[:, None, :] + r).reshape(n * k, 3)
+        mvel = (vel[:, None, :] + np.cross(omg[:, None, :], r)).reshape(n * k, 3)
+        momg = np.repeat(omg, k, axis=0)
+        mrad = (f[:, None] * sh.radii[None, :]).reshape(n * k)
+        c = self._c
+        c0 = c.mass.shape[0]
+        ids = self._append_particles(mpos, mvel, momg, mrad, np.repeat(mass, k), np.zeros(n * k), material,
+                                     np.repeat(np.arange(c0, c0 + n), k))
+        cat = np.concatenate
+        self._c = ClumpArrays(
+            cat([c.pos, pos]), cat([c.quat, qp]), cat([c.vel, vel]), cat([c.angmom, angmom]), cat([c.omega, omg]),
+            cat([c.force, np.zeros((n, 3))]), cat([c.torque, np.zeros((n, 3))]), cat([c.mass, mass]),
+            cat([c.inertia, inertia]), cat([c.q_frame, np.broadcast_to(sh.q_frame, (n, 4))]),
+            cat([c.ptr, c.ptr[-1] + k * np.arange(1, n + 1)]), cat([c.members, ids]), cat([c.offset, offset]))
+        return np.arange(c0, c0 + n)
 
     def _grow_slots(self, s, n):
         e = empty_wall_slots(n, engine.MAX_WALL_CONTACTS)
@@ -192,7 +281,7 @@ class Simulation:
         if not (math.isfinite(gap) and 0 <= gap <= self.skin):
             raise ValueError(f"gap must lie in [0, skin = {self.skin:.4g} m] so that bonded pairs stay in the "
                              f"neighbour list (got {gap!r})")
-        i, j = bondlib.find_bond_pairs(p.pos[sel], p.radius[sel], gap)
+        i, j = bondlib.find_bond_pairs(p.pos[sel], p.radius[sel], gap, p.clump[sel])
         i, j = sel[i], sel[j]
         old = self._bonds
         key_old = old.i * n + old.j
@@ -274,9 +363,13 @@ class Simulation:
         return self._bond_dt
 
     def freeze(self, ids) -> None:
-        """Hold particles ``ids`` fixed (at rest, not integrated, no forces computed: nearly free)."""
+        """Hold particles ``ids`` fixed (at rest, not integrated, no forces computed: nearly free).
+        Free spheres only: clump members move with their clumps."""
         ids = np.asarray(ids, dtype=np.int64)
         p = self._p
+        if np.any(p.clump[ids] >= 0):
+            raise ValueError("freeze: ids must be free spheres; clump members cannot be held (they move with "
+                             "their clumps)")
         p.frozen[ids] = 1
         for a in (p.vel, p.omega, p.force, p.torque):
             a[ids] = 0.0
@@ -415,11 +508,13 @@ class Simulation:
 
     @property
     def masses(self) -> np.ndarray:
+        """Mass of each particle (kg); a clump member's is its clump's (its contact mass)."""
         return self._p.mass.copy()
 
     @property
     def forces(self) -> np.ndarray:
-        """Total force on each particle at the last step (N)."""
+        """Total force on each particle at the last step (N); for a clump member only the contact
+        forces on it (gravity acts on the clump: see :attr:`clump_forces`)."""
         return self._p.force.copy()
 
     @property
@@ -428,19 +523,117 @@ class Simulation:
 
     @property
     def kinetic_energy(self) -> float:
-        """Translational + rotational kinetic energy (J)."""
-        p = self._p
-        return float(0.5 * np.sum(p.mass * np.sum(p.vel**2, axis=1))
-                     + 0.5 * np.sum(np.sum(p.omega**2, axis=1) / p.inv_inertia))
+        """Translational + rotational kinetic energy (J) of the free spheres and the clumps."""
+        p, c = self._p, self._c
+        free = p.clump < 0
+        ke = (0.5 * np.sum(p.mass[free] * np.sum(p.vel[free] ** 2, axis=1))
+              + 0.5 * np.sum(np.sum(p.omega[free] ** 2, axis=1) / p.inv_inertia[free]))
+        if c.mass.shape[0]:
+            ke += 0.5 * np.sum(c.mass * np.sum(c.vel**2, axis=1)) + 0.5 * np.sum(c.omega * c.angmom)
+        return float(ke)
+
+    def _free_ids(self, ids, what: str) -> np.ndarray:
+        ids = np.arange(self.n_particles) if ids is None else np.asarray(ids)
+        if np.any(self._p.clump[ids] >= 0):
+            raise ValueError(f"{what}: particles {ids[self._p.clump[ids] >= 0][:5].tolist()}… are clump members, "
+                             f"moved by their clumps; pass ids of free spheres and use set_clump_{what} for clumps")
+        return ids
 
     def set_velocities(self, velocities, ids=None) -> None:
-        """Overwrite velocities (m/s) of all particles or of ``ids``."""
-        ids = np.arange(self.n_particles) if ids is None else np.asarray(ids)
+        """Overwrite velocities (m/s) of all particles or of ``ids`` (free spheres only)."""
+        ids = self._free_ids(ids, "velocities")
         self._p.vel[ids] = _array(velocities, (3,), len(ids), "velocities")
 
     def set_angular_velocities(self, angular_velocities, ids=None) -> None:
-        ids = np.arange(self.n_particles) if ids is None else np.asarray(ids)
+        ids = self._free_ids(ids, "angular_velocities")
         self._p.omega[ids] = _array(angular_velocities, (3,), len(ids), "angular_velocities")
+
+    # ------------------------------------------------------------------ clumps
+    @property
+    def n_clumps(self) -> int:
+        return int(self._c.mass.shape[0])
+
+    @property
+    def clump_positions(self) -> np.ndarray:
+        """Centres of mass of the clumps (n_clumps, 3; m)."""
+        return self._c.pos.copy()
+
+    @property
+    def clump_orientations(self) -> np.ndarray:
+        """Orientations of the clumps (n_clumps, 4): unit quaternions (w, x, y, z) turning each
+        clump's shape frame (the frame its shape was given in) into the world."""
+        c = self._c
+        conj = c.q_frame * np.array([1.0, -1.0, -1.0, -1.0])
+        q = quat_mul(c.quat, conj)
+        return q / np.linalg.norm(q, axis=1)[:, None] if len(q) else q
+
+    @property
+    def clump_velocities(self) -> np.ndarray:
+        """Velocities of the clumps' centres of mass (m/s)."""
+        return self._c.vel.copy()
+
+    @property
+    def clump_angular_velocities(self) -> np.ndarray:
+        """World angular velocities of the clumps (rad/s)."""
+        return self._c.omega.copy()
+
+    @property
+    def clump_angular_momenta(self) -> np.ndarray:
+        """World angular momenta of the clumps about their centres (kg m²/s)."""
+        return self._c.angmom.copy()
+
+    @property
+    def clump_masses(self) -> np.ndarray:
+        return self._c.mass.copy()
+
+    @property
+    def clump_inertia(self) -> np.ndarray:
+        """Principal moments of inertia of the clumps (n_clumps, 3; kg m²)."""
+        return self._c.inertia.copy()
+
+    @property
+    def clump_forces(self) -> np.ndarray:
+        """Total force on each clump at the last step, gravity included (N)."""
+        return self._c.force.copy()
+
+    @property
+    def clump_torques(self) -> np.ndarray:
+        """Total torque on each clump about its centre of mass at the last step (N m)."""
+        return self._c.torque.copy()
+
+    @property
+    def particle_clumps(self) -> np.ndarray:
+        """Clump id of each particle (−1 for a free sphere)."""
+        return self._p.clump.copy()
+
+    def _clump_ids(self, ids) -> np.ndarray:
+        return np.arange(self.n_clumps) if ids is None else np.asarray(ids)
+
+    def set_clump_velocities(self, velocities, ids=None) -> None:
+        """Overwrite the centre velocities (m/s) of all clumps or of ``ids``; the members follow at
+        the next step."""
+        ids = self._clump_ids(ids)
+        self._c.vel[ids] = _array(velocities, (3,), len(ids), "velocities")
+        self._member_velocities(ids)
+
+    def _member_velocities(self, ids) -> None:
+        """v_i = V + ω × r_i for the members of clumps ``ids``."""
+        c, p = self._c, self._p
+        for k in np.atleast_1d(ids):
+            m = c.members[c.ptr[k]:c.ptr[k + 1]]
+            r = c.offset[c.ptr[k]:c.ptr[k + 1]] @ quat_to_matrix(c.quat[k]).T
+            p.vel[m] = c.vel[k] + np.cross(c.omega[k], r)
+            p.omega[m] = c.omega[k]
+
+    def set_clump_angular_velocities(self, angular_velocities, ids=None) -> None:
+        """Overwrite the world angular velocities (rad/s) of all clumps or of ``ids``."""
+        ids = self._clump_ids(ids)
+        c = self._c
+        omg = _array(angular_velocities, (3,), len(ids), "angular_velocities")
+        rot = quat_to_matrix(c.quat[ids])
+        c.angmom[ids] = np.einsum("nij,nj->ni", rot, c.inertia[ids] * np.einsum("nji,nj->ni", rot, omg))
+        c.omega[ids] = omg
+        self._member_velocities(ids)
 
     def contacts(self) -> dict[str, np.ndarray]:
         """Particle–particle contacts of the last step (bonded pairs excluded): ``i``, ``j``,
@@ -469,7 +662,7 @@ class Simulation:
     # ------------------------------------------------------------------ running
     def _prepare(self) -> None:
         if self.n_particles == 0:
-            raise ValueError("no particles to simulate: call add_spheres first")
+            raise ValueError("no particles to simulate: call add_spheres or add_clumps first")
         if self._table is None:
             used = {(int(a), int(b)) for a in np.unique(self._p.mtype)
                     for b in list(np.unique(self._p.mtype)) + [w.material for w in self.walls]}
@@ -626,7 +819,7 @@ class Simulation:
             numba.set_num_threads(1)
         try:
             status, done, t, pl, a, b, rebuilds = engine.advance(
-                k, self._p, self._pl, self._bonds, self._wall_arrays, a, b, self._table, self.gravity,
+                k, self._p, self._pl, self._bonds, self._c, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
                 self._limits, self._need_forces, ovl, disp2, isum, scratch)
         finally:
@@ -676,7 +869,7 @@ class Simulation:
         vtk.write_particles(d / name, p.pos, p.radius, {
             "velocity": p.vel, "angular_velocity": p.omega,
             "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64),
-            "bonds": self.bonds_per_particle().astype(np.float64),
+            "bonds": self.bonds_per_particle().astype(np.float64), "clump": p.clump.astype(np.float64),
             **{k: np.asarray(v, dtype=np.float64) for k, v in (fields or {}).items()}})
         files.append(name)
         for k, w in enumerate(self.walls):

@@ -10,11 +10,27 @@ from .contact import HISTORY_SIZE
 ParticleArrays = namedtuple(
     "ParticleArrays",
     ["pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia",
-     "mtype", "frozen", "pos_at_build"],
+     "mtype", "frozen", "pos_at_build", "clump"],
 )
 ParticleArrays.__doc__ = """Per-particle arrays: positions m (N,3), velocities m/s, angular velocities rad/s,
 force N and torque N m of the last step, radius m, mass kg, 1/mass, 1/moment of inertia,
-material index, frozen flag (uint8: not integrated), positions at the last list build."""
+material index, frozen flag (uint8: not integrated), positions at the last list build, clump id
+(int64, −1 for a free sphere). A clump member's ``mass``/``inv_mass`` are its clump's (the
+contact law's effective mass, as EDEM/LIGGGHTS), its ``inv_inertia`` is 0, and it is moved
+by its clump (:mod:`dem.rigid`), not integrated on its own."""
+
+ClumpArrays = namedtuple(
+    "ClumpArrays",
+    ["pos", "quat", "vel", "angmom", "omega", "force", "torque", "mass", "inertia", "q_frame",
+     "ptr", "members", "offset"],
+)
+ClumpArrays.__doc__ = """Rigid multi-sphere clumps (C of them, M member spheres in all): centre of mass m (C,3),
+orientation of the principal frame (C,4 unit quaternions w, x, y, z: body → world), velocity
+m/s, world angular momentum kg m²/s, world angular velocity rad/s, total force N (gravity
+included) and torque N m about the centre of the last step, mass kg (C), principal moments of
+inertia kg m² (C,3), rotation from the shape frame to the principal frame (C,4; for the
+user-facing orientation), CSR ``ptr`` (C+1) into ``members`` (M, particle indices, each
+clump's contiguous) and ``offset`` (M,3): member centres in the principal frame (m)."""
 
 PairList = namedtuple(
     "PairList",
@@ -65,3 +81,10 @@ def empty_wall_slots(n: int, k: int) -> WallSlots:
     """Wall-contact slots for ``n`` particles with room for ``k`` contacts each."""
     return WallSlots(np.full(n * k, -1, np.int64), np.zeros((n * k, 3)), np.zeros((n * k, HISTORY_SIZE)),
                      np.zeros(n, np.int64))
+
+
+def empty_clumps() -> ClumpArrays:
+    """No clumps."""
+    z3, z4 = np.zeros((0, 3)), np.zeros((0, 4))
+    return ClumpArrays(z3, z4, z3.copy(), z3.copy(), z3.copy(), z3.copy(), z3.copy(), np.zeros(0), z3.copy(),
+                       z4.copy(), np.zeros(1, np.int64), np.zeros(0, np.int64), z3.copy())
