@@ -341,3 +341,25 @@ def test_write_vtk_writes_members(tmp_path):
     np.testing.assert_array_equal(p["points"], sim.positions)
     np.testing.assert_array_equal(p["point_data"]["clump"], [-1, 0, 0, 0, 0, 0])
     np.testing.assert_array_equal(p["point_data"]["radius"], sim.radii)
+
+
+def test_bonds_join_clumps_to_spheres_but_never_members_of_one_clump():
+    """Parallel bonds work across bodies (a member is an ordinary particle to them): a sphere
+    glued to the end of a sphere row drags the clump along, momentum conserved."""
+    sim = _soft(Simulation(gravity=(0, 0, 0)))
+    sim.add_clumps([[0, 0, 0]], "straight", material="soft")
+    x, r = sim.positions, sim.radii
+    sim.add_spheres([x[2] + [2 * r[2], 0, 0]], r[2], material="soft", velocities=[[0.05, 0, 0]])
+    assert sim.add_bonds(normal_strength=1e9, shear_strength=1e9, damping=1.0) == 1  # not the overlapping members
+    b = sim.bonds
+    assert (int(b["i"][0]), int(b["j"][0])) == (2, 3)
+    m = sim.masses[3]
+    sim.run(steps=3000)
+    assert sim.n_bonds == 1
+    p = sim.clump_masses[0] * sim.clump_velocities[0] + m * sim.velocities[3]
+    np.testing.assert_allclose(p, [m * 0.05, 0, 0], rtol=1e-9, atol=1e-15)
+    # dragged along: the damped bond leaves both at the common velocity
+    np.testing.assert_allclose(sim.clump_velocities[0], sim.velocities[3], rtol=1e-3, atol=1e-12)
+    np.testing.assert_allclose(sim.clump_velocities[0, 0], m * 0.05 / (m + sim.clump_masses[0]), rtol=1e-3)
+    with pytest.raises(ValueError, match="clump members cannot be held"):
+        sim.freeze([0])
