@@ -47,6 +47,44 @@ def _scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from .shearer.config import ConfigError, parse_set
+    from .shearer.run import run_scenario
+    from .simulation import SimulationError
+
+    try:
+        overrides = parse_set(args.set or [])
+        config = {"preset": args.preset, **overrides}
+        if args.mode:
+            config["loading_mode"] = args.mode
+        s = run_scenario(config, seed=args.seed, out=args.out, progress=not args.quiet, vtk=args.vtk)
+    except ConfigError as exc:
+        print(f"drumopt dem run: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"drumopt dem run: {exc}\n(the timeseries so far is in {args.out}/timeseries.csv)", file=sys.stderr)
+        return 1
+
+    def f(x, fmt=".1f"):
+        return "n/a" if x is None else format(x, fmt)
+
+    print(f"{s['preset']} {s['loading_mode']}, Dg/Dy = {s['barrel_ratio']:g}, alpha = {s['helical_angle']:g} deg, "
+          f"seed {s['seed']}: {s['simulated_time']:.3g} s simulated in {s['wall_time_s']:.1f} s wall "
+          f"({s['steps']} steps of {s['dt']:.3g} s; E = {s['youngs_modulus']:.3g} Pa)")
+    w = s["steady_window"]
+    print(f"  loading rate {f(s['loading_rate'])} % (cumulative), steady {f(s['steady_loading_rate'])} % over "
+          f"{w[0]:g}-{w[1]:g} s ({'steady' if s['steady'] else 'NOT steady'}); axial velocity "
+          f"{f(s['axial_velocity'], '.3f')} m/s")
+    zm = s["zone_mass"]
+    print(f"  excavated {s['excavated_mass']:.3g} kg ({s['n_excavated']} of {s['n_particles']} particles): "
+          + ", ".join(f"{k} {v:.3g} kg" for k, v in zm.items()))
+    print("  loading rate per section (face → end plate): "
+          + " ".join(f(x, ".0f") for x in s["section_loading_rate"]) + " %; filling rate input "
+          f"{f(s['filling_rate']['input'])} %, conveying {f(s['filling_rate']['conveying'])} %")
+    print(f"wrote {args.out}/summary.json, timeseries.csv, final.png" + (", vtk/series.pvd" if args.vtk else ""))
+    return 0
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``drumopt dem`` and its sub-commands."""
     parser = subparsers.add_parser("dem", help="run the DEM engine")
@@ -71,3 +109,15 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                        help="loading mode (default: the preset's, ejection)")
     scene.add_argument("--no-png", action="store_true", help="skip the PNG")
     scene.set_defaults(func=_scene)
+    run = sub.add_parser("run", help="run the shearer scenario: drum cutting and loading a bonded coal wall")
+    run.add_argument("--preset", default="smoke", choices=("smoke", "lab", "paper"),
+                     help="fidelity preset (default smoke)")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a config value, e.g. --set drum.barrel_ratio=0.6 (repeatable)")
+    run.add_argument("--mode", choices=("ejection", "pushing"), default=None,
+                     help="loading mode (default: the preset's, ejection)")
+    run.add_argument("--seed", type=int, default=0, help="seed: wall packing and drum start phase (default 0)")
+    run.add_argument("--out", default="results/run", help="run directory (default results/run)")
+    run.add_argument("--vtk", action="store_true", help="also write ParaView files (vtk/series.pvd)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run)

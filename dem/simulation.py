@@ -544,6 +544,22 @@ class Simulation:
         ids = self._free_ids(ids, "velocities")
         self._p.vel[ids] = _array(velocities, (3,), len(ids), "velocities")
 
+    def set_positions(self, positions, ids=None) -> None:
+        """Move particles (m) of all or of ``ids`` (not clump members); the neighbour list is
+        rebuilt before the next step."""
+        ids = np.arange(self.n_particles) if ids is None else np.asarray(ids, dtype=np.int64)
+        if np.any(self._p.clump[ids] >= 0):
+            raise ValueError("set_positions cannot move clump members one by one")
+        self._p.pos[ids] = _array(positions, (3,), len(ids), "positions")
+        self._need_rebuild = True
+
+    @property
+    def danger(self) -> np.ndarray:
+        """Each particle's stability measure at the last step (above 1 stopped the run): the
+        largest of overlap/overlap_limit, (speed/max_speed)² and 2 outside the domain."""
+        ovl = getattr(self, "_ovl", None)
+        return np.zeros(self.n_particles) if ovl is None else ovl.copy()
+
     def set_angular_velocities(self, angular_velocities, ids=None) -> None:
         ids = self._free_ids(ids, "angular_velocities")
         self._p.omega[ids] = _array(angular_velocities, (3,), len(ids), "angular_velocities")
@@ -848,7 +864,8 @@ class Simulation:
         elif speed > lim[1]:
             what = f"particle {i} moves at {speed:.4g} m/s, above max_speed = {lim[1]:.4g} m/s (energy blow-up)"
         else:
-            what = f"particle {i} overlaps by {danger[i] * lim[0]:.3g} × its radius (limit {lim[0]})"
+            what = (f"particle {i} at {np.round(x, 4).tolist()} m overlaps by {danger[i] * lim[0]:.3g} × its radius "
+                    f"(limit {lim[0]})")
         return (f"unstable run at t = {self._time:.6g} s (step {self._steps}): {what}. Likely cause: the time "
                 f"step is too large for the contact stiffness or impact speed — reduce dt_fraction "
                 f"(now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")

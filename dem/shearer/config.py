@@ -42,6 +42,8 @@ __all__ = [
     "MeshConfig",
     "ZonesConfig",
     "MetricsConfig",
+    "CoalConfig",
+    "BondsConfig",
     "RunConfig",
     "ShearerConfig",
     "resolve",
@@ -193,10 +195,48 @@ class MetricsConfig:
 
 
 @dataclass(frozen=True)
+class CoalConfig:
+    """Coal particles (DESIGN §3.1): material and size.
+
+    ``youngs_modulus`` is the *reduced* stiffness of DEM practice (the seed's coal is
+    4.25 GPa): 1e8 Pa makes the time step ~6.5x longer, and the metrics here are about
+    particle transport, not contact stresses. It is reported in every summary."""
+
+    shape: str = "sphere"  # particle shape ("sphere"; clumps: see dem.clumps once available)
+    radius: float = 0.015  # volume-equivalent radius of a lump, m
+    radius_spread: float = 0.10  # radii uniform in radius × (1 ± spread)
+    density: float = 1280.0  # kg/m³
+    youngs_modulus: float = 1.0e8  # Pa (reduced; the seed's coal: 4.25e9)
+    poisson_ratio: float = 0.28
+
+
+@dataclass(frozen=True)
+class BondsConfig:
+    """Parallel bonds of the coal wall (DESIGN §3.3; dem.bonds).
+
+    Stiffness per unit area kn = E/(R1 + R2) (E = coal.youngs_modulus), ks = kn/(2(1 + ν)).
+    Strengths keep the strain at failure of real coal: tensile strength ≈ 1 MPa over
+    E = 4.25 GPa gives ε ≈ 2.4e-4, so with the reduced E = 1e8 Pa, σc ≈ 2.5e4 Pa; τc = 2σc
+    (coal's cohesion is about twice its tensile strength). The break displacement σc/kn
+    does not depend on the bond radius; λ = 0.5 makes the bonded wall ~4x softer than
+    λ = 1 (still as stiff as its particles' contacts) and doubles the bonds' stable step."""
+
+    normal_strength: float = 2.5e4  # σc, Pa
+    shear_strength: float = 5.0e4  # τc, Pa
+    radius_multiplier: float = 0.5  # λ: bond radius λ·min(R1, R2)
+    gap: float = 0.1  # bond every pair closer than gap × the smallest radius
+    damping: float = 0.1  # ratio of critical damping of the bond springs
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """Run settings that the scene needs to check (the wall must last the run)."""
 
     duration: float = 10.0  # simulated time, s
+    dt_fraction: float = 0.2  # time step as a fraction of the smaller of Rayleigh and bond steps
+    sample_interval: float = 0.05  # timeseries sampling, s
+    activation_margin: float = 2.0  # wall particles wake within the cutting radius + this × diameter
+    packing_friction: float = 0.3  # sliding friction while the wall packing settles
 
 
 @dataclass(frozen=True)
@@ -215,6 +255,8 @@ class ShearerConfig:
     mesh: MeshConfig = field(default_factory=MeshConfig)
     zones: ZonesConfig = field(default_factory=ZonesConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    coal: CoalConfig = field(default_factory=CoalConfig)
+    bonds: BondsConfig = field(default_factory=BondsConfig)
     run: RunConfig = field(default_factory=RunConfig)
 
     # ---------------------------------------------------------------- layout (m)
@@ -275,7 +317,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      vane_thickness=0.010, end_plate_thickness=0.012, rpm=45.0, min_vane_height=0.010,
                      floor_clearance=0.005, start_embedment=0.08),
         "picks": dict(per_vane=2, end_plate=4, protrusion=0.020, size=0.012, tip_ratio=0.4),
-        "coal_wall": dict(length=0.60, depth=0.15, height=0.36),
+        "coal_wall": dict(length=0.30, depth=0.15, height=0.36),
         "conveyor": dict(gap=0.05, width=0.20, pan_height=0.03, pan_thickness=0.008, sidewall_height=0.08,
                          far_sidewall_height=0.15, sidewall_thickness=0.008),
         "ranging_arm": dict(length=0.35, thickness=0.06, height=0.08, clearance=0.005),
@@ -284,7 +326,8 @@ PRESETS: dict[str, dict[str, Any]] = {
                      end_plate_segments=32, floor_tile=0.10),
         "zones": dict(conveyor_height=0.15, n_sections=6),
         "metrics": dict(steady_window_start=0.5, steady_window_end=1.0, bulk_density=850.0),
-        "run": dict(duration=1.0),
+        "coal": dict(radius=0.008),
+        "run": dict(duration=1.0, sample_interval=0.02),
     },
     # the seed's 1:2 test bench: Dy 0.42 m, width 0.45 m, hub 0.15–0.24 m, 45 rpm, 1 m/min
     "lab": {
@@ -293,7 +336,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      vane_thickness=0.015, end_plate_thickness=0.020, rpm=45.0, min_vane_height=0.010,
                      floor_clearance=0.005, start_embedment=0.0),
         "picks": dict(per_vane=4, end_plate=6, protrusion=0.030, size=0.015, tip_ratio=0.4),
-        "coal_wall": dict(length=1.25, depth=0.45, height=0.525),
+        "coal_wall": dict(length=0.60, depth=0.45, height=0.525),
         "conveyor": dict(gap=0.05, width=0.35, pan_height=0.05, pan_thickness=0.010, sidewall_height=0.125,
                          far_sidewall_height=0.225, sidewall_thickness=0.010),
         "ranging_arm": dict(length=0.60, thickness=0.10, height=0.15, clearance=0.005),
@@ -302,6 +345,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                      end_plate_segments=48, floor_tile=0.15),
         "zones": dict(conveyor_height=0.225, n_sections=6),
         "metrics": dict(steady_window_start=3.0, steady_window_end=6.0, bulk_density=850.0),
+        "coal": dict(radius=0.010),
         "run": dict(duration=6.0),
     },
     # full scale (DESIGN §4): the dataclass defaults
@@ -356,6 +400,20 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "metrics.steady_window_end": (0.0, None, False, False),
     "metrics.bulk_density": (0.0, None, False, False),
     "run.duration": (0.0, None, False, False),
+    "run.dt_fraction": (0.0, 1.0, False, True),
+    "run.sample_interval": (0.0, None, False, False),
+    "run.activation_margin": (0.0, None, True, False),
+    "run.packing_friction": (0.0, 2.0, True, True),
+    "coal.radius": (0.0, None, False, False),
+    "coal.radius_spread": (0.0, 0.5, True, False),
+    "coal.density": (0.0, None, False, False),
+    "coal.youngs_modulus": (0.0, None, False, False),
+    "coal.poisson_ratio": (0.0, 0.5, True, False),
+    "bonds.normal_strength": (0.0, None, False, False),
+    "bonds.shear_strength": (0.0, None, False, False),
+    "bonds.radius_multiplier": (0.0, 1.0, False, True),
+    "bonds.gap": (0.0, 0.25, True, True),
+    "bonds.damping": (0.0, 1.0, True, True),
 }
 
 @functools.lru_cache(maxsize=1)
@@ -524,6 +582,9 @@ def validate(cfg: ShearerConfig) -> None:
     """Check every value and the geometry as a whole; raise one ConfigError listing all."""
     flat = cfg.flat()
     errors: list[str] = []
+    if cfg.coal.shape != "sphere":
+        errors.append(f"coal.shape must be 'sphere' (got {cfg.coal.shape!r}); clump-shaped coal is not "
+                      f"wired into the scenario yet")
     if cfg.loading_mode not in LOADING_MODES:
         errors.append(f"loading_mode must be one of {', '.join(LOADING_MODES)}, got {cfg.loading_mode!r}")
     for key, (lo, hi, lo_inc, hi_inc) in _RANGES.items():

@@ -1,0 +1,155 @@
+"""The bonded coal wall (DESIGN §3.3, §4): a dense random packing, settled, cached, bonded.
+
+1. **Packing** (:func:`packing`): spheres with radii uniform in r(1 ± spread) are dropped from
+   a jittered loose lattice into the wall's box (floor and four side planes) and settled
+   under gravity with the coal's density, a low sliding friction
+   (``run.packing_friction``, for a dense bed) and a settling stiffness of at most 1e7 Pa
+   (a step √(E/1e7) times longer than the run's). Particles above the wall height are then
+   removed, and every radius is shrunk by half of its largest overlap with a neighbour or
+   the floor, so the wall starts touching but stress-free (radii change by ~1–3 %). The
+   result is cached on disk (``$DRUMOPT_CACHE`` or ``~/.cache/drumopt``) under the hash of
+   everything it depends on, so a second run does not rebuild it.
+2. **Pocket**: the particles inside the drum's cutting circle at t = 0 (``drum.start_embedment``)
+   are removed — that coal has been cut before the run starts.
+3. **Bonds**: every pair closer than ``bonds.gap`` × the smallest radius is glued with
+   parallel bonds (:meth:`dem.Simulation.add_bonds`).
+4. **Held and sleeping**: every wall particle starts frozen (held, no cost); the run wakes
+   those within reach of the drum (:func:`wake`). The back and bottom layers are therefore
+   held until the drum cuts into them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .config import ShearerConfig
+
+PACKING_VERSION = 1  # bump when the packing procedure changes (invalidates the cache)
+SETTLE_E_MAX = 1.0e7  # Pa: the stiffness used while settling
+
+
+def cache_dir() -> Path:
+    """Where packings are cached: ``$DRUMOPT_CACHE`` or ``~/.cache/drumopt``, then ``packings/``."""
+    root = os.environ.get("DRUMOPT_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "drumopt")
+    return Path(root) / "packings"
+
+
+def packing_key(cfg: ShearerConfig, seed: int) -> dict:
+    """Everything the packing depends on (its cache key)."""
+    lo, hi = cfg.coal_wall_bounds
+    c = cfg.coal
+    return {"version": PACKING_VERSION, "size": [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]],
+            "radius": c.radius, "spread": c.radius_spread, "density": c.density,
+            "youngs_modulus": min(c.youngs_modulus, SETTLE_E_MAX), "poisson_ratio": c.poisson_ratio,
+            "friction": cfg.run.packing_friction, "seed": int(seed)}
+
+
+def packing(cfg: ShearerConfig, seed: int, use_cache: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Settled positions (n, 3) m (in the wall's box at ``cfg.coal_wall_bounds``), radii (n,) m and
+    info (``cached``, ``settle_wall_time_s``, ``n_particles``, ``solid_fraction``, ``key``)."""
+    key = packing_key(cfg, seed)
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
+    path = cache_dir() / f"wall-{digest}.npz"
+    lo = np.array(cfg.coal_wall_bounds[0])
+    if use_cache and path.exists():
+        try:
+            with np.load(path) as z:
+                rel, rad, wall_s = z["rel"], z["radius"], float(z["settle_wall_time_s"])
+            return rel + lo, rad, _info(True, wall_s, rel, rad, key)
+        except (OSError, KeyError, ValueError):
+            pass  # a damaged cache entry: rebuild it
+    t0 = time.perf_counter()
+    rel, rad = _settle(key)
+    wall_s = time.perf_counter() - t0
+    if use_cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, rel=rel, radius=rad, settle_wall_time_s=wall_s, key=json.dumps(key))
+        os.replace(tmp, path)  # atomic: a concurrent reader sees the old file or the new one
+    return rel + lo, rad, _info(False, wall_s, rel, rad, key)
+
+
+def _info(cached: bool, wall_s: float, rel: np.ndarray, rad: np.ndarray, key: dict) -> dict:
+    vol = float(np.prod(key["size"]))
+    return {"cached": cached, "settle_wall_time_s": wall_s, "n_particles": int(rad.size),
+            "solid_fraction": float(np.sum(4.0 / 3.0 * np.pi * rad**3) / vol), "key": key}
+
+
+def _settle(key: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Drop and settle the packing of ``key`` in the box [0, size]; returns (positions, radii)."""
+    from ..materials import Interaction, Material
+    from ..simulation import Simulation
+
+    lx, ly, lz = key["size"]
+    r0, spread = key["radius"], key["spread"]
+    rmax = r0 * (1.0 + spread)
+    rng = np.random.default_rng([key["seed"], 0xC0A1])
+    a = 2.0 * rmax * 1.02  # lattice spacing: no two spheres touch at the start
+    nx, ny = max(1, int(lx / a)), max(1, int(ly / a))
+    mean_vol = 4.0 / 3.0 * np.pi * r0**3 * (1.0 + spread**2)  # E[r³] for uniform radii, to O(spread²)
+    n_want = int(math.ceil(0.66 * lx * ly * lz / mean_vol))  # a little more than fits at φ ≈ 0.6
+    nz = int(math.ceil(n_want / (nx * ny)))
+    ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    pos = np.stack([(ix.ravel() + 0.5) * lx / nx, (iy.ravel() + 0.5) * ly / ny, rmax + iz.ravel() * a], axis=1)
+    pos[:, :2] += rng.uniform(-0.5, 0.5, (pos.shape[0], 2)) * np.array([lx / nx - a, ly / ny - a]).clip(0.0)
+    rad = r0 * (1.0 + spread * rng.uniform(-1.0, 1.0, pos.shape[0]))
+    vel = rng.normal(0.0, 0.05, pos.shape)
+    # the settling is not measured, only its end state: a larger step than a run's
+    sim = Simulation(gravity=(0.0, 0.0, -9.81), seed=key["seed"], rolling_model="none", dt_fraction=0.35)
+    sim.add_material(Material("coal_settle", density=key["density"], youngs_modulus=key["youngs_modulus"],
+                              poisson_ratio=key["poisson_ratio"]))
+    sim.add_material(Material("box", density=7850.0, youngs_modulus=key["youngs_modulus"], poisson_ratio=0.3))
+    it = Interaction(restitution=0.3, sliding_friction=key["friction"], rolling_friction=0.0)
+    sim.set_interaction("coal_settle", "coal_settle", it)
+    sim.set_interaction("coal_settle", "box", Interaction(restitution=0.3, sliding_friction=0.0, rolling_friction=0.0))
+    sim.add_spheres(pos, rad, material="coal_settle", velocities=vel)
+    for point, normal in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0), (1, 0, 0)), ((lx, 0, 0), (-1, 0, 0)),
+                          ((0, 0, 0), (0, 1, 0)), ((0, ly, 0), (0, -1, 0))):
+        sim.add_plane(point=point, normal=normal, material="box")
+    height = float(pos[:, 2].max())
+    fall = math.sqrt(2.0 * height / 9.81)
+    sim.run(duration=fall + 0.1)
+    # settle until the bed is at rest: mean speed below 5 mm/s, at most 1 s more
+    for _ in range(20):
+        sim.run(duration=0.05)
+        if float(np.sqrt((sim.velocities**2).sum(axis=1)).mean()) < 5e-3:
+            break
+    p, r = sim.positions, sim.radii
+    keep = (p[:, 2] + r <= lz) & np.all(p >= 0.0, axis=1) & (p[:, 0] <= lx) & (p[:, 1] <= ly)
+    p, r = p[keep], r[keep]
+    return p, _shrink_overlaps(p, r, lx, ly)
+
+
+def _shrink_overlaps(p: np.ndarray, r: np.ndarray, lx: float, ly: float) -> np.ndarray:
+    """Radii less half of each particle's largest overlap with a neighbour (and all of its
+    overlap with the floor and side planes): touching, stress-free."""
+    from ..bonds import find_bond_pairs
+
+    i, j = find_bond_pairs(p, r, 0.0)
+    ovl = r[i] + r[j] - np.linalg.norm(p[i] - p[j], axis=1)
+    worst = np.zeros(r.size)
+    np.maximum.at(worst, i, 0.5 * np.clip(ovl, 0.0, None))
+    np.maximum.at(worst, j, 0.5 * np.clip(ovl, 0.0, None))
+    gap_walls = np.min(np.stack([p[:, 2], p[:, 0], lx - p[:, 0], p[:, 1], ly - p[:, 1]]), axis=0)
+    worst = np.maximum(worst, np.clip(r - gap_walls, 0.0, None))
+    return r - worst * 1.000001
+
+
+def pocket_mask(cfg: ShearerConfig, positions: np.ndarray, radii: np.ndarray, phase_margin: float = 0.0) -> np.ndarray:
+    """Particles within reach of the drum's cutting circle at t = 0 (removed before the run)."""
+    xc, _, zc = cfg.drum_center
+    rho = np.hypot(positions[:, 0] - xc, positions[:, 2] - zc)
+    return rho < cfg.cutting_radius + radii + phase_margin
+
+
+def wake(cfg: ShearerConfig, positions: np.ndarray, t: float, margin: float) -> np.ndarray:
+    """Wall particles within ``cutting radius + margin`` (m) of the drum axis at time ``t``."""
+    xc = cfg.drum_center[0] + cfg.haulage_velocity * t
+    zc = cfg.drum_center[2]
+    return np.hypot(positions[:, 0] - xc, positions[:, 2] - zc) < cfg.cutting_radius + margin

@@ -1,0 +1,369 @@
+"""Running the shearer scenario: config → DEM run → metrics → a run directory.
+
+:func:`run_scenario` is the one entry point (the CLI ``drumopt dem run`` and the study
+runner's ``dem:shearer`` evaluator call it). One run:
+
+1. resolve the config (preset + overrides, validated before any time is spent);
+2. build the scene (drum, ranging arm, conveyor; floor as a plane) with the drum turned
+   to a start phase drawn from the seed (uniform over one vane pitch, 2π/Z);
+3. the coal wall (:mod:`dem.shearer.coal_wall`): a cached settled packing, minus the
+   pocket already cut at t = 0, bonded, every particle held until the drum comes near;
+4. advance in chunks of ``run.sample_interval``: wake the wall particles the drum is about
+   to reach, run, sample the metrics (:mod:`dem.shearer.metrics`);
+5. summarise over the steady window and write ``summary.json``, ``timeseries.csv``,
+   ``final.png`` (and ParaView files with ``vtk``).
+
+Same config + same seed ⇒ the same summary (the kernels do not depend on the thread count).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import coal_wall, metrics
+from .config import ConfigError, ShearerConfig, resolve
+from .scene import build_scene
+
+__all__ = ["run_scenario", "scenario_config", "N_PACKINGS", "SUMMARY_KEYS"]
+
+N_PACKINGS = 4  # distinct wall packings: a run uses packing (seed mod N_PACKINGS)
+# top-level aliases a study may pass for drum values
+_ALIASES = {"barrel_ratio": "drum.barrel_ratio", "helical_angle": "drum.helical_angle"}
+SUMMARY_KEYS = ("loading_rate", "steady_loading_rate", "axial_velocity", "zone_mass", "section_loading_rate",
+                "filling_rate", "excavated_mass", "n_particles", "dt", "simulated_time", "wall_time_s", "config")
+
+
+def scenario_config(config: Mapping[str, Any] | ShearerConfig, seed: int | None = None
+                    ) -> tuple[ShearerConfig, int, dict[str, Any]]:
+    """``(resolved config, seed, overrides as given)`` from a :class:`ShearerConfig` or a dict
+    ``{"preset": ..., "seed": ..., "loading_mode": ..., "barrel_ratio": ..., dotted keys or
+    nested sections ...}`` (the study runner's form)."""
+    if isinstance(config, ShearerConfig):
+        return config, int(seed or 0), {}
+    if not isinstance(config, Mapping):
+        raise ConfigError(f"config must be a mapping or a ShearerConfig, got {type(config).__name__}")
+    flat = dict(config)
+    preset = flat.pop("preset", "smoke")
+    s = flat.pop("seed", seed)
+    if seed is not None:
+        s = seed
+    try:
+        s = int(s or 0)
+    except (TypeError, ValueError):
+        raise ConfigError(f"seed must be an integer, got {s!r}") from None
+    mode = flat.pop("loading_mode", None)
+    overrides = {}
+    for k, v in flat.items():
+        overrides[_ALIASES.get(k, k)] = v
+    cfg = resolve(str(preset), overrides, loading_mode=mode)
+    return cfg, s, {**overrides, **({"loading_mode": mode} if mode else {})}
+
+
+def _rotate_about_y(v: np.ndarray, center: np.ndarray, phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    r = v - center
+    out = r.copy()
+    out[:, 0] = c * r[:, 0] + s * r[:, 2]
+    out[:, 2] = -s * r[:, 0] + c * r[:, 2]
+    return out + center
+
+
+def _build(cfg: ShearerConfig, seed: int):
+    """The Simulation with scene and wall, and the wall's bookkeeping."""
+    from ..materials import Material
+    from ..simulation import Simulation
+
+    rng = np.random.default_rng([seed, 0x5EA])
+    phase = float(rng.uniform(0.0, 2.0 * math.pi / cfg.drum.n_vanes))
+    scene = build_scene(cfg)
+    c = cfg.coal
+    sim = Simulation(gravity=(0.0, 0.0, -9.81), dt_fraction=cfg.run.dt_fraction, rolling_model="epsd2", seed=seed)
+    sim.add_material(Material("coal", density=c.density, youngs_modulus=c.youngs_modulus, poisson_ratio=c.poisson_ratio))
+    pos, rad, pinfo = coal_wall.packing(cfg, seed % N_PACKINGS)
+    keep = ~coal_wall.pocket_mask(cfg, pos, rad)
+    pos, rad = pos[keep], rad[keep]
+    sim.add_spheres(pos, rad, material="coal")
+    b = cfg.bonds
+    n_bonds = sim.add_bonds(normal_strength=b.normal_strength, shear_strength=b.shear_strength,
+                            gap=b.gap * float(rad.min()), radius_multiplier=b.radius_multiplier, damping=b.damping)
+    sim.freeze(np.arange(sim.n_particles))
+    center = np.asarray(cfg.drum_center)
+    for part in scene.walls:
+        m = part.motion
+        if part.name == "floor":
+            sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=part.material)
+            continue
+        if part.name == "roof":
+            continue
+        v = _rotate_about_y(part.vertices, center, phase) if part.name == "drum" else part.vertices
+        sim.add_mesh(v, part.triangles, material=part.material, center=m.center, velocity=m.velocity,
+                     angular_velocity=m.angular_velocity, name=part.name)
+    # the seam goes on beyond the web depth (a plane at the back of the wall, y = depth) and
+    # the roof caps the face three particle diameters above the wall (a plane any lower
+    # would trap particles between it and the pick tips)
+    lo, hi = cfg.coal_wall_bounds
+    sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal")
+    sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(rad.max())), normal=(0.0, 0.0, -1.0), material="steel")
+    info = {"drum_start_phase_deg": math.degrees(phase), "packing": {k: v for k, v in pinfo.items() if k != "key"},
+            "packing_seed": seed % N_PACKINGS, "n_bonds": n_bonds, "pocket_removed": int((~keep).sum())}
+    return sim, info
+
+
+class _Crusher:
+    """Coal wedged between a pick and a fixed wall (floor, back of the seam) is crushed in
+    reality; a kinematic drum would drive such a particle ever deeper, and the run would stop
+    on the overlap check. A particle that fails that check *while touching a wall* (only the
+    overlap, not its speed or the domain) is taken out as crushed fines: frozen and parked
+    below the floor, its bonds dropped, its mass reported as ``crushed_mass``. Any other
+    instability, or more than ``limit`` crushed particles, still stops the run."""
+
+    def __init__(self, sim, cfg: ShearerConfig, limit: int) -> None:
+        self.ids: list[int] = []
+        self.limit = limit
+        self.pitch = 2.2 * float(sim.radii.max())
+        self.x0 = cfg.coal_wall_bounds[0][0]
+        self.y = 0.5 * cfg.coal_wall.depth
+
+    def advance(self, sim, target_steps: int) -> None:
+        from ..simulation import SimulationError
+
+        while sim.steps < target_steps:
+            try:
+                sim.run(steps=target_steps - sim.steps)
+            except SimulationError:
+                bad = np.flatnonzero(~(sim.danger <= 1.0))
+                pos, vel = sim.positions[bad], sim.velocities[bad]
+                lim = sim._limits
+                ok = (bad.size > 0 and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+                      and np.all(np.linalg.norm(vel, axis=1) <= lim[1])
+                      and np.all(pos >= lim[2:5]) and np.all(pos <= lim[5:8])
+                      and np.all(sim.wall_contacts()[bad] > 0)
+                      and len(self.ids) + bad.size <= self.limit)
+                if not ok:
+                    raise
+                k = len(self.ids) + np.arange(bad.size)
+                park = np.stack([self.x0 + (k % 64) * self.pitch, np.full(bad.size, self.y),
+                                 -0.05 - (k // 64) * self.pitch], axis=1)
+                sim.freeze(bad)
+                sim.set_positions(park, bad)
+                self.ids.extend(int(i) for i in bad)
+
+    @property
+    def mask(self):
+        return np.asarray(self.ids, dtype=np.int64)
+
+
+def _sample(sim, cfg: ShearerConfig, zones: metrics.Zones, origin: np.ndarray, bonds0: np.ndarray,
+            wall_s: float, crushed: np.ndarray) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+    t = sim.time
+    pos, vel, rad, mass = sim.positions, sim.velocities, sim.radii, sim.masses
+    exc = metrics.excavated(origin, pos, rad, sim.bonds_per_particle(), bonds0)
+    exc[crushed] = False
+    codes = metrics.classify(zones, pos, t)
+    zm = metrics.zone_masses(codes, mass, exc)
+    fill = metrics.filling_rate(pos, t, cfg, mass)
+    row = {"time": t, "excavated_mass": float(mass[exc].sum()), "n_excavated": int(exc.sum()),
+           **{f"mass_{k}": v for k, v in zm.items()},
+           "loading_rate": metrics.loading_rate(codes, mass, exc),
+           "axial_velocity": metrics.axial_velocity(pos, vel, t, cfg),
+           "filling_input": fill["input"], "filling_conveying": fill["conveying"],
+           "n_active": int((~sim.frozen).sum()), "n_bonds": sim.n_bonds, "n_crushed": int(crushed.size),
+           "crushed_mass": float(mass[crushed].sum()), "wall_time_s": wall_s}
+    return row, exc, codes
+
+
+def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None = None,
+                 out: str | os.PathLike | None = None, progress: bool = False, vtk: bool = False,
+                 vtk_every: int = 5) -> dict[str, Any]:
+    """Run the shearer scenario of ``config`` (see :func:`scenario_config`) and return its summary.
+
+    With ``out`` the run directory gets ``summary.json``, ``timeseries.csv``, ``final.png``
+    and, with ``vtk``, ParaView files every ``vtk_every`` samples. ``progress`` shows a bar
+    (simulated time, particles excavated, current loading rate, ETA). Raises
+    :class:`~dem.shearer.config.ConfigError` on bad config before any time is spent and
+    :class:`dem.simulation.SimulationError` when the run becomes unstable (the timeseries so
+    far is written first).
+    """
+    t_start = time.perf_counter()
+    cfg, seed, overrides = scenario_config(config, seed)
+    out_dir = Path(out) if out is not None else None
+    sim, build_info = _build(cfg, seed)
+    zones = metrics.Zones.from_config(cfg)
+    origin = sim.positions
+    bonds0 = sim.bonds_per_particle(intact=False)
+    r_max = float(sim.radii.max())
+    margin = cfg.run.activation_margin * 2.0 * r_max
+    interval = cfg.run.sample_interval
+    n_samples = max(1, int(round(cfg.run.duration / interval)))
+    rows: list[dict[str, float]] = []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=round(n_samples * interval, 6), unit="s sim", desc=f"{cfg.preset} {cfg.loading_mode}",
+                   bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]")
+    t_build = time.perf_counter() - t_start
+    t_run0 = time.perf_counter()
+    startup_s = None
+    error = None
+    crusher = _Crusher(sim, cfg, limit=max(20, sim.n_particles // 100))
+    try:
+        row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, 0.0, crusher.mask)
+        rows.append(row)
+        for k in range(n_samples):
+            t_next = (k + 1) * interval
+            frozen = sim.frozen
+            near = coal_wall.wake(cfg, origin, t_next, margin) & frozen
+            if near.any():
+                sim.unfreeze(np.flatnonzero(near))
+            t0 = time.perf_counter()
+            crusher.advance(sim, max(sim.steps + 1, int(round(t_next / sim.dt))))
+            if startup_s is None:
+                startup_s = time.perf_counter() - t0  # includes the one-off compilation
+            row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, time.perf_counter() - t_run0, crusher.mask)
+            rows.append(row)
+            if vtk and out_dir is not None and (k + 1) % vtk_every == 0:
+                _write_vtk(sim, out_dir, exc, codes, origin, cfg)
+            if bar is not None:
+                bar.update(interval)
+                bar.set_postfix_str(f"excavated {row['n_excavated']}, loading {row['loading_rate']:.1f} %")
+    except Exception as exc_:
+        error = exc_
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        if out_dir is not None and rows:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            _write_csv(out_dir / "timeseries.csv", rows)
+            if error is not None:
+                _write_json(out_dir / "error.json", {"error": f"{type(error).__name__}: {error}",
+                                                     "time": sim.time, "seed": seed})
+    wall = time.perf_counter() - t_start
+    summary = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info,
+                       {"wall_time_s": wall, "build_s": t_build, "first_chunk_s": startup_s or 0.0,
+                        "run_s": time.perf_counter() - t_run0})
+    if out_dir is not None:
+        _write_json(out_dir / "summary.json", summary)
+        _render(sim, cfg, exc, codes, out_dir / "final.png")
+        if vtk:
+            _write_vtk(sim, out_dir, exc, codes, origin, cfg)
+    return summary
+
+
+def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, timing) -> dict[str, Any]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    mass = sim.masses
+    times = np.array([r["time"] for r in rows])
+    window = (cfg.metrics.steady_window_start, cfg.metrics.steady_window_end)
+    steady, is_steady, sinfo = metrics.steady_loading_rate(
+        times, np.array([r["mass_conveyor"] for r in rows]), np.array([r["excavated_mass"] for r in rows]), window)
+    av = metrics.time_average(times, np.array([r["axial_velocity"] for r in rows]), window)
+    fill = {h: metrics.time_average(times, np.array([r[f"filling_{h}"] for r in rows]), window)
+            for h in ("input", "conveying")}
+    sections = metrics.section_loading_rate(origin[:, 1], codes, mass, exc, cfg.coal_wall.depth,
+                                            cfg.zones.n_sections)
+    try:
+        ver = version("drumopt")
+    except PackageNotFoundError:  # pragma: no cover
+        ver = "unknown"
+    last = rows[-1]
+
+    def clean(x):
+        return None if isinstance(x, float) and not math.isfinite(x) else x
+
+    return {
+        "preset": cfg.preset, "loading_mode": cfg.loading_mode, "barrel_ratio": cfg.drum.barrel_ratio,
+        "helical_angle": cfg.drum.helical_angle, "seed": seed, "overrides": overrides,
+        "loading_rate": clean(last["loading_rate"]),
+        "loading_rate_count": clean(metrics.loading_rate_count(codes, exc)),
+        "steady_loading_rate": clean(steady), "steady": bool(is_steady),
+        "steady_info": {k: clean(v) if isinstance(v, float) else v for k, v in sinfo.items()},
+        "steady_window": list(window),
+        "axial_velocity": clean(av),
+        "zone_mass": {k: last[f"mass_{k}"] for k in metrics.ZONE_NAMES},
+        "section_loading_rate": [clean(x) for x in sections],
+        "filling_rate": {k: clean(v) for k, v in fill.items()},
+        "excavated_mass": last["excavated_mass"], "n_excavated": last["n_excavated"],
+        "crushed_mass": last["crushed_mass"], "n_crushed": last["n_crushed"],
+        "n_particles": sim.n_particles, "n_bonds_initial": build_info["n_bonds"], "n_bonds_intact": sim.n_bonds,
+        "dt": sim.dt, "rayleigh_time": sim.rayleigh_time, "bond_time_step": sim.bond_time_step,
+        "youngs_modulus": cfg.coal.youngs_modulus, "steps": sim.steps,
+        "simulated_time": sim.time, **timing,
+        "build": build_info,
+        "config": cfg.to_dict(),
+        "versions": {"drumopt": ver, "numpy": np.__version__, "python": platform.python_version()},
+    }
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float))
+    os.replace(tmp, path)
+
+
+def _write_csv(path: Path, rows: list[dict[str, float]]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    tmp = path.with_suffix(".csv.tmp")
+    tmp.write_text(buf.getvalue())
+    os.replace(tmp, path)
+
+
+def _write_vtk(sim, out_dir: Path, exc, codes, origin, cfg) -> None:
+    n = cfg.zones.n_sections
+    section = np.clip(np.floor(origin[:, 1] / (cfg.coal_wall.depth / n)), 0, n - 1)
+    sim.write_vtk(out_dir / "vtk", fields={"excavated": exc.astype(float), "zone": codes.astype(float),
+                                           "origin_section": section})
+
+
+_ZONE_COLOURS = {metrics.CONVEYOR: "tab:green", metrics.GAP: "tab:orange", metrics.DRUM_TRACK: "tab:red",
+                 metrics.OTHER: "tab:blue"}
+
+
+def _render(sim, cfg: ShearerConfig, exc: np.ndarray, codes: np.ndarray, path: Path) -> None:
+    """Side (x–z) and top (x–y) views of the final state: excavated particles by zone, the
+    intact wall grey, the drum's cutting circle and the conveyor's sidewalls outlined."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pos = sim.positions
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    c = metrics.drum_center_at(cfg, sim.time)
+    for ax, (a, b), name in ((axes[0], (0, 2), "side (x–z)"), (axes[1], (0, 1), "top (x–y)")):
+        ax.scatter(pos[~exc, a], pos[~exc, b], s=2, c="0.75", label="wall (not excavated)")
+        for code, col in _ZONE_COLOURS.items():
+            m = exc & (codes == code)
+            ax.scatter(pos[m, a], pos[m, b], s=4, c=col, label=f"{metrics.ZONE_NAMES[code]} ({int(m.sum())})")
+        if b == 2:
+            ax.add_patch(plt.Circle((c[0], c[2]), cfg.cutting_radius, fill=False, ls="--", color="k"))
+            ax.add_patch(plt.Circle((c[0], c[2]), 0.5 * cfg.drum.barrel_diameter, fill=False, color="k"))
+        else:
+            for y in (-cfg.conveyor.gap, -cfg.conveyor.gap - cfg.conveyor.width, 0.0, cfg.drum.width):
+                ax.axhline(y, color="k", lw=0.6)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("z (m)" if b == 2 else "y (m)")
+        ax.set_title(name)
+    axes[1].legend(loc="upper left", fontsize=7, markerscale=3, bbox_to_anchor=(1.0, 1.0))
+    fig.suptitle(f"{cfg.preset}, {cfg.loading_mode}, Dg/Dy = {cfg.drum.barrel_ratio:g}, "
+                 f"α = {cfg.drum.helical_angle:g}°, t = {sim.time:.3g} s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,131 @@
+"""The shearer scenario end to end (issue 4): a short smoke run and its summary's rules, the
+conveying direction of both loading modes, determinism, bad input before any work."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dem import Simulation
+from dem.shearer import build_scene, resolve, run_scenario
+from dem.shearer.config import ConfigError
+from dem.shearer.geometry import hand_sign, vane_hand
+
+SHORT = {"run.duration": 0.2, "run.sample_interval": 0.02, "metrics.steady_window_start": 0.1,
+         "metrics.steady_window_end": 0.2}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    import os
+
+    d = tmp_path_factory.mktemp("drumopt-cache")
+    old = os.environ.get("DRUMOPT_CACHE")
+    os.environ["DRUMOPT_CACHE"] = str(d)
+    yield d
+    if old is None:
+        os.environ.pop("DRUMOPT_CACHE")
+    else:
+        os.environ["DRUMOPT_CACHE"] = old
+
+
+@pytest.fixture(scope="module")
+def smoke_run(cache, tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke-run")
+    s = run_scenario({"preset": "smoke", "seed": 3, "barrel_ratio": 0.55, **SHORT}, out=out)
+    return s, out
+
+
+def test_summary_holds_the_issue_keys(smoke_run):
+    s, out = smoke_run
+    for k in ("loading_rate", "axial_velocity", "zone_mass", "section_loading_rate", "filling_rate",
+              "excavated_mass", "n_particles", "dt", "simulated_time", "wall_time_s", "config",
+              "steady_loading_rate", "steady", "steady_window", "youngs_modulus"):
+        assert k in s, k
+    assert set(s["zone_mass"]) == {"conveyor", "gap", "drum_track", "other"}
+    assert len(s["section_loading_rate"]) == 6
+    assert set(s["filling_rate"]) == {"input", "conveying"}
+    assert s["config"]["drum"]["barrel_ratio"] == 0.55 and s["barrel_ratio"] == 0.55
+    assert s["simulated_time"] == pytest.approx(0.2, abs=s["dt"])
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["loading_rate"] == s["loading_rate"]
+    assert (out / "timeseries.csv").read_text().count("\n") == 12  # header + 11 samples: t = 0, 0.02, …, 0.2
+    assert (out / "final.png").stat().st_size > 10_000
+
+
+def test_zone_masses_sum_to_excavated_and_loading_rate_is_the_conveyor_share(smoke_run):
+    s, _ = smoke_run
+    assert s["excavated_mass"] > 0.0  # the drum cut something in 0.2 s
+    assert sum(s["zone_mass"].values()) == pytest.approx(s["excavated_mass"], rel=1e-12)
+    assert 0.0 <= s["loading_rate"] <= 100.0
+    assert s["loading_rate"] == pytest.approx(100.0 * s["zone_mass"]["conveyor"] / s["excavated_mass"], rel=1e-12)
+
+
+def test_same_seed_same_summary(smoke_run, cache):
+    s, _ = smoke_run
+    again = run_scenario({"preset": "smoke", "seed": 3, "barrel_ratio": 0.55, **SHORT})
+    for k in ("loading_rate", "axial_velocity", "zone_mass", "excavated_mass", "n_particles", "steps"):
+        assert again[k] == s[k], k
+    assert again["build"]["packing"]["cached"]  # the second run reused the settled wall
+
+
+@pytest.mark.parametrize("mode", ["ejection", "pushing"])
+def test_a_particle_in_the_blade_envelope_is_conveyed_towards_the_conveyor(mode):
+    """One coal sphere between two vanes at mid-height and mid-width, the drum turning in
+    ``mode`` (no wall, no gravity: only the vane acts on it): the vane sweeping into it
+    drives it towards the conveyor (−y)."""
+    cfg = resolve("smoke", loading_mode=mode)
+    scene = build_scene(cfg)
+    d = cfg.drum
+    chi = hand_sign(vane_hand(mode))
+    r = 0.25 * (d.vane_diameter + d.barrel_diameter)  # mid vane height
+    y = 0.5 * d.width
+    psi = 2 * math.pi * 0.5 / d.n_vanes + chi * 2 * math.pi * y / d.lead  # half way between vanes 0 and 1
+    c = np.asarray(cfg.drum_center)
+    p0 = c + np.array([r * math.sin(psi), y - 0.5 * d.width, r * math.cos(psi)])
+    sim = Simulation(gravity=(0.0, 0.0, 0.0), seed=0)
+    sim.add_spheres([p0], 0.006, material="coal")
+    part = scene.parts["drum"]
+    m = part.motion
+    sim.add_mesh(part.vertices, part.triangles, material="steel", center=m.center, velocity=m.velocity,
+                 angular_velocity=m.angular_velocity)
+    sim.run(duration=0.6)
+    dy = sim.positions[0, 1] - p0[1]
+    assert dy < -0.05, f"{mode}: moved {dy:+.4f} m along y"
+    assert sim.velocities[0, 1] < 0.0
+
+
+@pytest.mark.parametrize("override, match", [
+    ({"barrel_ratio": 1.2}, "drum.barrel_ratio"),
+    ({"helical_angle": 75.0}, "drum.helical_angle"),
+    ({"drum.vane_thickness": 0.2}, "intersect"),
+    ({"coal_wall.depth": 0.05}, "coal_wall.depth"),
+    ({"bonds.radius_multiplier": 2.0}, "bonds.radius_multiplier"),
+    ({"coal.radius": -0.01}, "coal.radius"),
+    ({"no_such_key": 1}, "unknown"),
+    ({"seed": "x"}, "seed"),
+])
+def test_bad_config_is_refused_before_any_work(override, match, monkeypatch):
+    import dem.shearer.coal_wall as cw
+
+    monkeypatch.setattr(cw, "packing", lambda *a, **k: pytest.fail("packing built for a bad config"))
+    with pytest.raises(ConfigError, match=match):
+        run_scenario({"preset": "smoke", **override})
+
+
+def test_cli_run_writes_the_run_directory(cache, tmp_path, capsys):
+    from studies.cli import main
+
+    sets = [f"--set={k}={v}" for k, v in SHORT.items()]
+    rc = main(["dem", "run", "--preset", "smoke", "--mode", "pushing", "--seed", "3", "--quiet",
+               "--out", str(tmp_path), *sets, "--set", "drum.barrel_ratio=0.55"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "loading rate" in printed and "axial velocity" in printed
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["loading_mode"] == "pushing" and s["seed"] == 3
+    rc = main(["dem", "run", "--preset", "smoke", "--set", "drum.helical_angle=90", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "drum.helical_angle" in capsys.readouterr().err
