@@ -181,6 +181,9 @@ class ShearerEvaluator:
     the surrogate's outputs (``loading_rate`` [%], ``axial_velocity`` [m/s]).
     """
 
+    NOT_METRICS = ("config", "build", "versions", "overrides", "steady_info", "preset", "barrel_ratio",
+                   "helical_angle", "loading_mode", "seed")
+
     def __init__(self, preset: str = "smoke", overrides: dict[str, Any] | None = None) -> None:
         self.preset = preset
         self.overrides = dict(overrides or {})
@@ -204,7 +207,8 @@ class ShearerEvaluator:
             summary = self._run(self.scenario_config(p))
             if not isinstance(summary, dict):
                 raise EvaluationError(f"run_scenario returned {type(summary).__name__}, not a dict")
-            out.append(summary)
+            # the metrics, not the echo of the inputs (the resolved config is the cache key's)
+            out.append({k: v for k, v in summary.items() if k not in self.NOT_METRICS})
         return out
 
 

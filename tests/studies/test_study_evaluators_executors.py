@@ -51,17 +51,29 @@ def test_flaky_fails_reproducibly() -> None:
     assert 5 < sum(outcomes) < 35
 
 
-def test_dem_evaluator_is_lazy_and_explains_itself() -> None:
-    ev = make_evaluator("dem:shearer", "smoke", {"wall_length": 1.0})  # building imports nothing
-    assert ev.scenario_config({"barrel_ratio": 0.5, "seed": 3, "attempt": 1}) == \
-        {"preset": "smoke", "wall_length": 1.0, "barrel_ratio": 0.5, "seed": 3}
-    if importlib.util.find_spec("dem.shearer") is not None and hasattr(importlib.import_module("dem.shearer"),
-                                                                        "run_scenario"):
-        pytest.skip("dem.shearer.run_scenario exists: the unavailable path cannot be exercised")
-    with pytest.raises(EvaluatorUnavailable, match=SHEARER_MISSING):
-        check_available("dem:shearer")
-    with pytest.raises(EvaluatorUnavailable, match=SHEARER_MISSING):
-        ev([{"barrel_ratio": 0.5, "seed": 1}])
+def test_dem_evaluator_passes_the_point_and_returns_metrics(monkeypatch) -> None:
+    import dem.shearer
+
+    ev = make_evaluator("dem:shearer", "smoke", {"run.duration": 2.0})  # building imports nothing
+    point = {"barrel_ratio": 0.5, "helical_angle": 12.0, "loading_mode": "pushing", "seed": 3, "attempt": 1}
+    cfg = ev.scenario_config(point)
+    assert cfg == {"preset": "smoke", "run.duration": 2.0, "barrel_ratio": 0.5, "helical_angle": 12.0,
+                   "loading_mode": "pushing", "seed": 3}
+    resolved, seed, _ = dem.shearer.scenario_config(cfg)  # the scenario understands it
+    assert (resolved.drum.barrel_ratio, resolved.drum.helical_angle, resolved.loading_mode, seed,
+            resolved.run.duration) == (0.5, 12.0, "pushing", 3, 2.0)
+    seen = []
+
+    def fake(config):
+        seen.append(config)
+        return {"loading_rate": 40.0, "axial_velocity": 0.3, "zone_mass": {"conveyor": 1.0},
+                "config": resolved.to_dict(), "build": {}, "versions": {}, "seed": 3}
+
+    monkeypatch.setattr(dem.shearer, "run_scenario", fake)
+    (out,) = ev([point])
+    assert seen == [cfg]
+    assert out == {"loading_rate": 40.0, "axial_velocity": 0.3, "zone_mass": {"conveyor": 1.0}}
+    check_available("dem:shearer")  # the scenario exists in this version
 
 
 def _tasks(n: int, spec: str = "analytic:flaky", overrides: dict | None = None) -> list[Task]:

@@ -191,18 +191,6 @@ def test_other_study_in_same_dir_is_refused(tmp_path: Path) -> None:
         run_study(parse_config(small(optimise__budget=18)), tmp_path / "s", progress=False)
 
 
-def test_dem_study_stops_up_front_without_scenario(tmp_path: Path) -> None:
-    import importlib.util
-
-    if importlib.util.find_spec("dem.shearer") is not None and hasattr(importlib.import_module("dem.shearer"),
-                                                                        "run_scenario"):
-        pytest.skip("dem.shearer.run_scenario exists")
-    rc = drumopt(["study", "run", str(STUDY_DIR / "quickstart.toml"), "--out", str(tmp_path / "q"),
-                  "--quiet"])
-    assert rc == 2
-    assert not (tmp_path / "q").exists()  # stopped before writing anything
-
-
 def test_constraints_from_the_config_bind(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     cfg = parse_config(small(optimise__constraints=[{"output": "axial_velocity", "min": 0.42}],
                              optimise__budget=20))
