@@ -20,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
     from dem import cli as dem_cli
 
     dem_cli.add_commands(sub)
-    for name in ("surrogate.cli", "studies.study_cli"):
+    for name in ("surrogate.cli", "studies.study_cli", "dem.calibration.cli"):
         try:
             module = __import__(name, fromlist=["add_commands"])
         except ModuleNotFoundError as exc:  # a package not built yet

@@ -225,6 +225,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             t_next = (k + 1) * interval
             frozen = sim.frozen
             near = coal_wall.wake(cfg, origin, t_next, margin) & frozen
+            near[crusher.mask] = False  # crushed fines stay parked
             if near.any():
                 sim.unfreeze(np.flatnonzero(near))
             t0 = time.perf_counter()
