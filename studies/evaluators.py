@@ -199,6 +199,29 @@ class ShearerEvaluator:
         cfg.update({k: v for k, v in point.items() if k != "attempt"})
         return cfg
 
+    def check_design(self, design: Any, levels: int = 5) -> None:
+        """Resolve the scenario config on a grid of ``levels`` values per continuous input
+        (bounds included) in every categorical group; a design space holding invalid drums
+        (e.g. a barrel ratio that leaves no vane) is a ValueError naming the input, before
+        any run."""
+        import itertools
+
+        from dem.shearer.run import scenario_config
+
+        names = list(design.continuous)
+        axes = [np.linspace(lo, hi, levels) for lo, hi in design.continuous.values()]
+        for group in design.groups:
+            for values in itertools.product(*axes):
+                point = {**design.fixed, **group, **dict(zip(names, (float(v) for v in values))), "seed": 0}
+                try:
+                    scenario_config(self.scenario_config(point))
+                except ValueError as exc:
+                    where = ", ".join(f"{k} = {v:.4g}" for k, v in zip(names, values))
+                    raise ValueError(
+                        f"design.continuous: the design space holds drums the scenario refuses (at {where}"
+                        f"{', ' + ', '.join(f'{k} = {v}' for k, v in group.items()) if group else ''}): {exc}"
+                    ) from None
+
     def __call__(self, points: list[DesignPoint]) -> list[Outputs]:
         if self._run is None:
             self._run = _import_shearer().run_scenario
@@ -280,10 +303,14 @@ def cached_evaluator(spec: str, preset: str, overrides: dict[str, Any]) -> Evalu
 
 
 def check_available(spec: str, preset: str = "smoke",
-                    overrides: dict[str, Any] | None = None) -> Evaluator:
-    """Build the evaluator now, so a missing scenario stops a study before any run."""
+                    overrides: dict[str, Any] | None = None, design: Any = None) -> Evaluator:
+    """Build the evaluator now, so a missing scenario stops a study before any run; with
+    ``design`` (a :class:`studies.config.DesignSpace`) also let it check that every design
+    it may be asked for is valid (:meth:`ShearerEvaluator.check_design`)."""
     ev = make_evaluator(spec, preset, overrides)
     evaluator_version(ev)  # the DEM evaluator imports its scenario here
+    if design is not None and hasattr(ev, "check_design"):
+        ev.check_design(design)
     return ev
 
 

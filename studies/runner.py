@@ -225,7 +225,7 @@ class StudyRunner:
         t0 = time.perf_counter()
         cfg = self.cfg
         # a missing scenario (or bad evaluator options) stops the study before it writes anything
-        ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides)
+        ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
         self._eval_version = evaluator_version(ev)
         self._prepare_dir()
         self._progress = _Progress(self.progress_enabled, cfg.study.name)

@@ -132,10 +132,10 @@ def _validate(args: argparse.Namespace) -> int:
     from studies.evaluators import EvaluatorUnavailable, check_available
 
     cfg = load_config(args.study)
-    print(f"{args.study}: valid; {cfg.doe_runs} design-of-experiments runs, budget "
-          f"{cfg.optimise.budget}, evaluator {cfg.dem.evaluator}")
     try:
-        check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides)
+        check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
     except EvaluatorUnavailable as exc:
         print(f"note: it cannot run here yet: {exc}")
+    print(f"{args.study}: valid; {cfg.doe_runs} design-of-experiments runs, budget "
+          f"{cfg.optimise.budget}, evaluator {cfg.dem.evaluator}")
     return 0

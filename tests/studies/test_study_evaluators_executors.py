@@ -116,3 +116,20 @@ def test_make_executor_choice() -> None:
     assert isinstance(make_executor(jobs=1), SerialExecutor)
     ex = make_executor(jobs=2)
     assert isinstance(ex, LocalExecutor) and ex.threads == max(1, (os.cpu_count() or 1) // 2)
+
+
+def test_dem_design_space_is_checked_before_any_run(tmp_path) -> None:
+    """A design space that holds drums the scenario refuses stops the study up front,
+    naming the input and the scenario's reason."""
+    from studies.config import parse_config
+    from studies.runner import run_study
+
+    cfg = parse_config({
+        "study": {"name": "bad", "seed": 1},
+        "design": {"continuous": {"barrel_ratio": [0.4, 0.97]}, "categorical": {"loading_mode": ["ejection"]}},
+        "dem": {"evaluator": "dem:shearer", "preset": "smoke"},
+        "doe": {"n": 4}, "optimise": {"budget": 4},
+    })
+    with pytest.raises(ValueError, match=r"(?s)design.continuous.*barrel_ratio = 0.97.*drum.barrel_ratio"):
+        run_study(cfg, tmp_path / "bad", progress=False)
+    assert not (tmp_path / "bad" / "runs.csv").exists()
