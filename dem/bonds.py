@@ -121,19 +121,21 @@ def bond_force(b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, params, state, 
 
 
 @njit(cache=True)
-def map_bonds(row_ptr, cols, frozen, bond_ptr, bond_j, broken, pair_bond):
+def map_bonds(rows, row_ptr, cols, frozen, bond_ptr, bond_j, broken, pair_bond):
     """For each pair q of the half list, ``pair_bond[q]`` = index of its intact bond or −1.
 
     Rows of the pair list and of the bonds are both sorted by j, so one merge per row. An
     intact bond whose pair is missing from the list while one of its particles is free (they
     drifted further apart than the list reaches) is marked ``BROKEN_SEPARATED``; returns how
-    many were.
+    many were. Only the list's ``rows`` are visited: they include every frozen particle that
+    owns a bond to a free one (:class:`dem.state.ActiveSet` ``anchor``), and the bonds of the
+    other frozen particles join frozen pairs, which are never listed nor lost.
     """
-    n = row_ptr.shape[0] - 1
     lost = 0
-    for i in range(n):
-        q = row_ptr[i]
-        qe = row_ptr[i + 1]
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        q = row_ptr[r]
+        qe = row_ptr[r + 1]
         for q2 in range(q, qe):
             pair_bond[q2] = -1
         for b in range(bond_ptr[i], bond_ptr[i + 1]):
@@ -154,12 +156,18 @@ def find_bond_pairs(pos: np.ndarray, radius: np.ndarray, gap: float,
                     clump: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """All pairs (i < j) whose surfaces are closer than ``gap`` (m), sorted by (i, j); members of
     one clump (``clump`` ids ≥ 0 equal) are never paired."""
-    from .neighbour import build_pairs
+    from .neighbour import active_set, build_pairs
 
     n = pos.shape[0]
     clump = np.full(n, -1, np.int64) if clump is None else np.ascontiguousarray(clump, dtype=np.int64)
-    row_ptr, cols, _, _ = build_pairs(pos, radius, np.zeros(n, np.uint8), clump, float(gap), max(64 * n, 1_000_000))
-    rows = np.repeat(np.arange(n), np.diff(row_ptr))
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    radius = np.ascontiguousarray(radius, dtype=np.float64)
+    max_cells = max(64 * n, 1_000_000)
+    z = np.zeros(0, np.int64)
+    act = active_set(pos, radius, np.zeros(n, np.uint8), np.zeros(n + 1, np.int64), z, np.zeros(0, np.uint8),
+                     float(gap), max_cells)
+    row_ids, row_ptr, cols, _, _ = build_pairs(pos, radius, clump, float(gap), max_cells, act)
+    rows = np.repeat(row_ids, np.diff(row_ptr))
     return rows.astype(np.int64), cols.astype(np.int64)
 
 

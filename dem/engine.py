@@ -10,6 +10,10 @@ Plain numba functions over structure-of-arrays data (see :mod:`dem.state`). One 
    their clumps, integrates the clumps and places the members (which steps 1 and 4 moved as
    if free; that work is overwritten, keeping the sphere kernels free of clump branches).
 
+Every per-particle loop runs over the *active* (free) particles only, ``for k in prange(A):
+i = active[k]`` (:class:`dem.state.ActiveSet`), and the pair loop over the rows of the list
+that have pairs, so held (frozen) particles cost nothing per step beyond being neighbours.
+
 ``advance`` runs many steps in one compiled call, so a Python call costs little more
 than its steps.
 """
@@ -53,24 +57,27 @@ def _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, po
 
 
 @njit(cache=True, parallel=True)
-def kick_drift(p, dt, disp2):
-    """:func:`_start_step` for every free particle; writes each particle's displacement² since
-    the list build into ``disp2`` and returns the largest."""
+def kick_drift(p, active, dt, disp2):
+    """:func:`_start_step` for every free particle (``active``, see :class:`dem.state.ActiveSet`);
+    writes each one's displacement² since the list build into ``disp2`` and returns the largest
+    (frozen particles' entries are left as they are)."""
     # numba loses writes made through namedtuple fields inside prange: use locals
     pos, vel, omega, force, torque = p.pos, p.vel, p.omega, p.force, p.torque
-    frozen, inv_mass, inv_inertia, pos0 = p.frozen, p.inv_mass, p.inv_inertia, p.pos_at_build
-    for i in prange(pos.shape[0]):
-        if frozen[i]:
-            disp2[i] = 0.0
-        else:
-            disp2[i] = _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0)
-    return _max(disp2)
+    inv_mass, inv_inertia, pos0 = p.inv_mass, p.inv_inertia, p.pos_at_build
+    dmax = 0.0
+    for k in prange(active.shape[0]):
+        i = active[k]
+        d = _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0)
+        disp2[i] = d
+        dmax = max(dmax, d)  # a prange max reduction: exact, so independent of the thread count
+    return dmax
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
     """Hertz–Mindlin forces, or parallel-bond forces for intactly bonded pairs, of every listed pair.
 
+    Loops over the list's rows (``pl.rows``: the free particles and the frozen ones with a pair).
     The *i* side (the row owner) is summed straight into ``isum[i]`` (force, torque, largest
     relative overlap — every pair is some particle's i side, so the largest of these covers all
     pairs); the *j* side goes to the per-pair buffer ``pl.pj`` (force on i, so −that on j, and
@@ -81,11 +88,11 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
     # made through namedtuple fields inside prange, and views/field reads in the loop body
     # would cost atomic reference counts shared by all threads.
     pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
-    row_ptr, cols = pl.row_ptr, pl.cols
+    rows, row_ptr, cols = pl.rows, pl.row_ptr, pl.cols
     hist, touch, pj, pair_bond = pl.hist, pl.touch, pl.pj, pl.bond
     bparams, bstate, broken = bonds.params, bonds.state, bonds.broken
-    n = pos.shape[0]
-    for i in prange(n):
+    for r in prange(rows.shape[0]):
+        i = rows[r]
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         ri = radius[i]
         sfx = 0.0
@@ -95,7 +102,7 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
         sty = 0.0
         stz = 0.0
         somax = 0.0
-        for q in range(row_ptr[i], row_ptr[i + 1]):
+        for q in range(row_ptr[r], row_ptr[r + 1]):
             j = cols[q]
             dx = xi - pos[j, 0]
             dy = yi - pos[j, 1]
@@ -222,6 +229,18 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy
 
 
 @njit(cache=True)
+def _not_nan(v):
+    """``v``, or 0 if it is NaN."""
+    return 0.0 if v != v else v
+
+
+@njit(cache=True)
+def _is_nan(v):
+    """1 if ``v`` is NaN else 0."""
+    return 1 if v != v else 0
+
+
+@njit(cache=True)
 def _store_count(count, i, value):
     """count[i] = value. Written through a call: numba (0.68) drops this store when it is
     made directly in the body of the prange loop of :func:`particle_forces`."""
@@ -239,9 +258,11 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2, isum,
-                    limits, scratch):
-    """Gather pair forces, add wall contacts and gravity; second half kick when ``kick``.
+def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2,
+                    isum, limits, scratch):
+    """For each free particle (``active``): gather pair forces, add wall contacts and gravity;
+    second half kick when ``kick``. Frozen particles are not visited (their wall-contact count
+    and danger are zeroed when they are frozen, see :meth:`dem.Simulation.freeze`).
 
     ``ovl[i]`` receives the particle's *danger*: the largest of its overlap/radius over
     ``limits[0]`` (overlap limit), the square of its speed over ``limits[1]`` (m/s;
@@ -250,9 +271,13 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
 
     With ``drift`` also start the next step (half kick + drift, as :func:`kick_drift`) in the
     same pass over memory, writing each particle's squared displacement since the list build
-    into ``disp2``."""
+    into ``disp2``.
+
+    Returns ``(dmax, omax, nbad)``: the largest ``disp2`` written (0 without ``drift``), the
+    largest danger that is not NaN and the number of NaN dangers (max and count reductions of
+    the parallel loop: exact, independent of the thread count)."""
     pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
-    radius, mass, inv_mass, inv_inertia, mtype, frozen = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype, p.frozen
+    radius, mass, inv_mass, inv_inertia, mtype = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype
     trow_ptr, tpairs, touch, pj = pl.trow_ptr, pl.tpairs, pl.touch, pl.pj
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
@@ -264,7 +289,6 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
     grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris = (w.grid_lo, w.grid_h, w.grid_dims, w.grid_off,
                                                                  w.cell_ptr, w.cell_tris)
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
-    n = pos.shape[0]
     rot, cen = body_transforms(body_c0, body_vel, body_omega, t)
     n_planes = plane_body.shape[0]
     n_cyl = cyl_body.shape[0]
@@ -284,12 +308,11 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         rx, ry, rz = rotate(rot, b, px, py, pz)
         wcyl[k, 0], wcyl[k, 1], wcyl[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
         wcyl[k, 3], wcyl[k, 4], wcyl[k, 5] = rotate(rot, b, cyl_axis[k, 0], cyl_axis[k, 1], cyl_axis[k, 2])
-    for i in prange(n):
-        if frozen[i]:  # held: not integrated, no wall contacts, nearly free
-            _store_count(new_count, i, 0)
-            ovl[i] = 0.0
-            disp2[i] = 0.0
-            continue
+    red_d = 0.0
+    red_o = 0.0
+    red_bad = 0
+    for k_act in prange(active.shape[0]):
+        i = active[k_act]
         m = mass[i]
         fx = m * gx + isum[i, 0]
         fy = m * gy + isum[i, 1]
@@ -298,7 +321,7 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
         ty = isum[i, 4]
         tz = isum[i, 5]
         omax = isum[i, 6]
-        for r in range(trow_ptr[i], trow_ptr[i + 1]):
+        for r in range(trow_ptr[k_act], trow_ptr[k_act + 1]):
             q = tpairs[r]
             if touch[q]:
                 fx -= pj[q, 0]
@@ -457,46 +480,61 @@ def particle_forces(p, pl, w, wold, wnew, table, gravity, rolling_model, dt, t, 
             omega[i, 2] += hi * tz
         v2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2]
         sp = v2 * limits[8]  # (speed / max speed)², above 1 exactly when the speed is
-        ovl[i] = danger if not sp > danger else sp
+        dng = danger if not sp > danger else sp
+        ovl[i] = dng
+        d2 = 0.0
         if drift:
-            disp2[i] = _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0)
-    return 0
+            d2 = _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0)
+            disp2[i] = d2
+        # max/count reductions of the prange loop. The danger is read back from memory: numba
+        # 0.68's reduction analysis recurses for ever on a value computed from ``acc`` (defined
+        # cyclically through the wall loops)
+        red_d = max(red_d, d2)
+        red_o = max(red_o, _not_nan(ovl[i]))
+        red_bad += _is_nan(ovl[i])
+    return red_d, red_o, red_bad
 
 
 @njit(cache=True)
-def _rebuild(p, pl, bonds, skin, max_cells):
-    """A new pair list for the current positions, carrying contact history and mapping bonds;
-    returns its arrays and the number of bonds lost to separation (see :func:`map_bonds`)."""
-    row_ptr, cols, trow_ptr, tpairs = build_pairs(p.pos, p.radius, p.frozen, p.clump, skin, max_cells)
+def _rebuild(p, pl, bonds, act, skin, max_cells):
+    """A new pair list for the current positions and the active set ``act``
+    (:class:`dem.state.ActiveSet`, which must match ``p.frozen``), carrying contact history and
+    mapping bonds; returns it and the number of bonds lost to separation (see :func:`map_bonds`).
+    Costs O(free particles + their pairs), not O(N)."""
+    rows, row_ptr, cols, trow_ptr, tpairs = build_pairs(p.pos, p.radius, p.clump, skin, max_cells, act)
     npairs = cols.shape[0]
     hist = np.empty((npairs, HISTORY_SIZE))
-    transfer_history(pl.row_ptr, pl.cols, pl.hist, row_ptr, cols, hist)
+    transfer_history(pl.rows, pl.row_ptr, pl.cols, pl.hist, rows, row_ptr, cols, hist)
     touch = np.zeros(npairs, np.uint8)
     for q in range(npairs):
         for k in range(HISTORY_SIZE):
             if hist[q, k] != 0.0:
                 touch[q] = 1
     pair_bond = np.empty(npairs, np.int64)
-    lost = map_bonds(row_ptr, cols, p.frozen, bonds.ptr, bonds.j, bonds.broken, pair_bond)
-    p.pos_at_build[:, :] = p.pos
-    return PairList(row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 6)), pair_bond), lost
+    lost = map_bonds(rows, row_ptr, cols, p.frozen, bonds.ptr, bonds.j, bonds.broken, pair_bond)
+    pos, pos0, active = p.pos, p.pos_at_build, act.active
+    for k in range(active.shape[0]):  # frozen particles do not move
+        i = active[k]
+        for d in range(3):
+            pos0[i, d] = pos[i, d]
+    return PairList(rows, row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 6)), pair_bond), lost
 
 
 @njit(cache=True)
-def _max(a):
-    """Largest value of ``a`` (≥ 0), NaN if any is NaN."""
+def _max_at(a, idx):
+    """Largest of ``a[idx]`` (≥ 0; the values are never NaN: displacements map NaN to inf).
+    Serial: one more parallel region (a barrier) per step costs more than this scan, and far
+    more on a shared host; it is only needed after :func:`clump_update`."""
     m = 0.0
-    for i in range(a.shape[0]):
-        v = a[i]
-        if v != v:
-            return v
+    for k in range(idx.shape[0]):
+        v = a[idx[k]]
         if v > m:
             m = v
     return m
 
 
 @njit(cache=True)
-def advance(nsteps, p, pl, bonds, c, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
+def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
             limits, need_forces, ovl, disp2, isum, scratch):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
@@ -504,7 +542,9 @@ def advance(nsteps, p, pl, bonds, c, w, wa, wb, table, gravity, rolling_model, d
     STATUS_UNSTABLE (a particle beyond one of ``limits``, checked every step; see
     :func:`particle_forces`; ``ovl`` holds each particle's danger); ``pl`` the current pair
     list and ``wa`` the current wall-contact slots (``wb`` the spare buffer); ``c`` the clumps
-    (:class:`dem.state.ClumpArrays`, possibly empty). On return all
+    (:class:`dem.state.ClumpArrays`, possibly empty); ``act`` the active set
+    (:class:`dem.state.ActiveSet`) that ``pl`` was built with: only its free particles are
+    integrated and get forces, so a step costs O(free particles). On return all
     particles are at a full step (positions, velocities and forces consistent). ``disp2`` (N),
     ``isum`` (N, 7) and ``scratch`` (N·MAX_MESH_CANDIDATES, 8, or (1, 8) without meshes) are
     work buffers, kept by the caller so a short call allocates nothing.
@@ -512,12 +552,13 @@ def advance(nsteps, p, pl, bonds, c, w, wa, wb, table, gravity, rolling_model, d
     t = t0
     status = STATUS_OK
     clumps = c.mass.shape[0] > 0
+    active = act.active
     if need_forces:
         # forces at the current state without advancing it: a zero step leaves the incremental
         # springs (tangential, rolling, bonds) where they are
         pair_forces(p, pl, bonds, table, rolling_model, 0.0, isum)
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2, isum,
-                        limits, scratch)
+        particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2,
+                        isum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
             clump_update(c, p, gravity, dt, True, False, False, disp2)
@@ -525,30 +566,32 @@ def advance(nsteps, p, pl, bonds, c, w, wa, wb, table, gravity, rolling_model, d
     done = 0
     rebuilds = 0
     if nsteps > 0:
-        dmax = kick_drift(p, dt, disp2)
+        dmax = kick_drift(p, active, dt, disp2)
         if clumps:
             clump_update(c, p, gravity, dt, False, False, True, disp2)
-            dmax = _max(disp2)
+            dmax = _max_at(disp2, active)
     for s in range(nsteps):
         t = t0 + (s + 1) * dt
         if dmax > half_skin2:
             if not math.isfinite(dmax):
                 status = STATUS_NAN
                 break
-            pl, lost = _rebuild(p, pl, bonds, skin, max_cells)
+            pl, lost = _rebuild(p, pl, bonds, act, skin, max_cells)
             rebuilds += 1
         pair_forces(p, pl, bonds, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
-        particle_forces(p, pl, w, wa, wb, table, gravity, rolling_model, dt, t, True, more, ovl, disp2, isum,
-                        limits, scratch)
+        dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, dt, t, True, more,
+                                         ovl, disp2, isum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
             clump_update(c, p, gravity, dt, True, True, more, disp2)
+            if more:
+                dmax = _max_at(disp2, active)
         done = s + 1
-        if more:
-            dmax = _max(disp2)
-        mo = _max(ovl)
+        if nbad > 0:
+            status = STATUS_NAN
+            break
         if not (mo <= 1.0):
-            status = STATUS_NAN if mo != mo else STATUS_UNSTABLE
+            status = STATUS_UNSTABLE
             break
     return status, done, t, pl, wa, wb, rebuilds

@@ -1,33 +1,48 @@
 """Linked-cell neighbour search producing a half Verlet list in CSR form.
 
-``build_pairs`` returns, for every particle *i*, the particles *j > i* closer than
-``r_i + r_j + skin``: ``row_ptr`` (N+1) and ``cols`` (P). The transposed incidence
-(pairs in which a particle is the *j* side) is ``trow_ptr``/``tpairs``. Pairs whose two
-particles are both frozen are dropped, and so are pairs of members of one clump (``clump``
-id ≥ 0 equal; −1 marks a free sphere). Contact history is carried from the previous list
-by :func:`transfer_history`.
+``build_pairs`` returns the particles *j > i* closer than ``r_i + r_j + skin`` for every
+row *i* (:class:`dem.state.PairList`): ``rows`` (R), ``row_ptr`` (R+1), ``cols`` (P), and the
+transposed incidence of the free particles (pairs in which one is the *j* side)
+``trow_ptr``/``tpairs``. Pairs whose two particles are both frozen are dropped, and so are
+pairs of members of one clump (``clump`` id ≥ 0 equal; −1 marks a free sphere). Contact
+history is carried from the previous list by :func:`transfer_history`.
+
+The cost of a build scales with the *free* (active) particles: they are binned afresh, while
+the frozen ones, which do not move, are binned once per change of the frozen set
+(:func:`active_set`) and only looked up around each free particle. Without frozen particles
+the list is the plain half list of all N rows, identical to a full search.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit, prange
 
+from .state import ActiveSet
+
 
 @njit(cache=True)
-def _cell_grid(pos, cell_size, max_cells):
-    n = pos.shape[0]
+def _cell_grid(pos, idx, cell_size, max_cells):
+    """Bounding box corner, cell size and dims of a grid over the particles ``idx``."""
+    n = idx.shape[0]
     lo = np.empty(3)
     hi = np.empty(3)
     for d in range(3):
         lo[d] = np.inf
         hi[d] = -np.inf
-    for i in range(n):
+    for k in range(n):
+        i = idx[k]
         for d in range(3):
             v = pos[i, d]
             if v < lo[d]:
                 lo[d] = v
             if v > hi[d]:
                 hi[d] = v
+    if n == 0:
+        for d in range(3):
+            lo[d] = 0.0
+            hi[d] = 0.0
     h = cell_size
     dims = np.empty(3, np.int64)
     while True:
@@ -42,25 +57,28 @@ def _cell_grid(pos, cell_size, max_cells):
 
 
 @njit(cache=True)
-def _bin(pos, lo, h, dims):
-    n = pos.shape[0]
+def _bin(pos, idx, lo, h, dims):
+    """Cell of each particle ``idx[k]`` (``cell_of[k]``) and the cells' members (particle ids,
+    CSR ``counts`` over the cells; ascending ids within a cell when ``idx`` ascends)."""
+    n = idx.shape[0]
     ncell = dims[0] * dims[1] * dims[2]
     cell_of = np.empty(n, np.int64)
     counts = np.zeros(ncell + 1, np.int64)
-    for i in range(n):
+    for k in range(n):
+        i = idx[k]
         cx = min(dims[0] - 1, int((pos[i, 0] - lo[0]) / h))
         cy = min(dims[1] - 1, int((pos[i, 1] - lo[1]) / h))
         cz = min(dims[2] - 1, int((pos[i, 2] - lo[2]) / h))
         c = (cx * dims[1] + cy) * dims[2] + cz
-        cell_of[i] = c
+        cell_of[k] = c
         counts[c + 1] += 1
     for c in range(ncell):
         counts[c + 1] += counts[c]
     fill = counts[:-1].copy()
     members = np.empty(n, np.int64)
-    for i in range(n):
-        c = cell_of[i]
-        members[fill[c]] = i
+    for k in range(n):
+        c = cell_of[k]
+        members[fill[c]] = idx[k]
         fill[c] += 1
     return cell_of, counts, members
 
@@ -71,108 +89,283 @@ def _cell_coords(c, dims):
     return c // (dims[1] * dims[2]), (c // dims[2]) % dims[1], c % dims[2]
 
 
-@njit(cache=True, parallel=True)
-def _candidates(dims, cell_of, start, cap):
-    """Upper bound of each particle's neighbours: members of its 27 surrounding cells."""
-    n = cell_of.shape[0]
-    for i in prange(n):
-        cx, cy, cz = _cell_coords(cell_of[i], dims)
-        k = 0
-        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                base = (ax * dims[1] + ay) * dims[2]
-                k += start[base + min(cz + 2, dims[2])] - start[base + max(cz - 1, 0)]
-        cap[i + 1] = k
+@njit(cache=True)
+def _grid_coord(v, lo, h, dim):
+    """Cell coordinate of ``v`` along one axis of a grid, clamped to [−2, dim + 1] (a point
+    well outside the grid sees no cell; NaN sees none either)."""
+    f = (v - lo) / h
+    if not f > -2.0:
+        return -2
+    if f > dim + 1.0:
+        return dim + 1
+    return int(math.floor(f))
+
+
+@njit(cache=True)
+def _column_count(start, dims, cx, cy, cz):
+    """Members of the 3×3×3 cells around (cx, cy, cz) that lie inside the grid."""
+    k = 0
+    for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+        for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            base = (ax * dims[1] + ay) * dims[2]
+            lo = max(cz - 1, 0)
+            hi = min(cz + 2, dims[2])
+            if hi > lo:
+                k += start[base + hi] - start[base + lo]
+    return k
 
 
 @njit(cache=True, parallel=True)
-def _scan(pos, radius, frozen, clump, skin, dims, cell_of, start, members, cap_ptr, buf, counts):
-    """Neighbours j > i within r_i + r_j + skin of each particle, into ``buf`` rows (sorted)."""
-    n = pos.shape[0]
-    for i in prange(n):
-        cx, cy, cz = _cell_coords(cell_of[i], dims)
+def _candidates(pos, active, dims, cell_of, start, fz_lo, fz_h, fz_dims, fz_start, cap):
+    """Upper bound of each free particle's neighbours: the members of its 27 surrounding cells
+    in the grid of the free particles and in that of the frozen ones."""
+    n = active.shape[0]
+    for k in prange(n):
+        i = active[k]
+        cx, cy, cz = _cell_coords(cell_of[k], dims)
+        m = _column_count(start, dims, cx, cy, cz)
+        fx = _grid_coord(pos[i, 0], fz_lo[0], fz_h, fz_dims[0])
+        fy = _grid_coord(pos[i, 1], fz_lo[1], fz_h, fz_dims[1])
+        fz = _grid_coord(pos[i, 2], fz_lo[2], fz_h, fz_dims[2])
+        m += _column_count(fz_start, fz_dims, fx, fy, fz)
+        cap[k + 1] = m
+
+
+@njit(cache=True, parallel=True)
+def _scan(pos, radius, clump, skin, active, dims, cell_of, start, members, fz_lo, fz_h, fz_dims, fz_start,
+          fz_members, cap_ptr, buf, counts, nlow):
+    """For each free particle i: its free neighbours j > i and all its frozen neighbours, within
+    r_i + r_j + skin, sorted by j into its ``buf`` row (``counts[k + 1]`` of them, the first
+    ``nlow[k]`` the frozen ones with j < i, whose pair belongs to row j)."""
+    n = active.shape[0]
+    for k in prange(n):
+        i = active[k]
+        cx, cy, cz = _cell_coords(cell_of[k], dims)
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
-        fi = frozen[i]
         ci = clump[i]
-        k = 0
-        base = cap_ptr[i]
+        c = 0
+        base = cap_ptr[k]
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
                 b = (ax * dims[1] + ay) * dims[2]
                 # the cells cz-1..cz+1 of one column are contiguous in ``members``
                 for m in range(start[b + max(cz - 1, 0)], start[b + min(cz + 2, dims[2])]):
                     j = members[m]
-                    if j <= i or (fi and frozen[j]) or (ci >= 0 and clump[j] == ci):
+                    if j <= i or (ci >= 0 and clump[j] == ci):
                         continue
                     dx = xi - pos[j, 0]
                     dy = yi - pos[j, 1]
                     dz = zi - pos[j, 2]
                     cut = ri + radius[j] + skin
                     if dx * dx + dy * dy + dz * dz < cut * cut:
-                        buf[base + k] = j
-                        k += 1
+                        buf[base + c] = j
+                        c += 1
+        fx = _grid_coord(xi, fz_lo[0], fz_h, fz_dims[0])
+        fy = _grid_coord(yi, fz_lo[1], fz_h, fz_dims[1])
+        fz = _grid_coord(zi, fz_lo[2], fz_h, fz_dims[2])
+        low = 0
+        for ax in range(max(fx - 1, 0), min(fx + 2, fz_dims[0])):
+            for ay in range(max(fy - 1, 0), min(fy + 2, fz_dims[1])):
+                b = (ax * fz_dims[1] + ay) * fz_dims[2]
+                za = max(fz - 1, 0)
+                zb = min(fz + 2, fz_dims[2])
+                if zb <= za:
+                    continue
+                for m in range(fz_start[b + za], fz_start[b + zb]):
+                    j = fz_members[m]
+                    dx = xi - pos[j, 0]
+                    dy = yi - pos[j, 1]
+                    dz = zi - pos[j, 2]
+                    cut = ri + radius[j] + skin
+                    if dx * dx + dy * dy + dz * dz < cut * cut:
+                        buf[base + c] = j
+                        c += 1
+                        if j < i:
+                            low += 1
         # sort the row by j so the list does not depend on cell traversal order
-        buf[base:base + k].sort()
-        counts[i + 1] = k
+        buf[base:base + c].sort()
+        counts[k + 1] = c
+        nlow[k] = low
 
 
 @njit(cache=True)
-def build_pairs(pos, radius, frozen, clump, skin, max_cells):
-    """Half neighbour list (CSR) of all pairs within r_i + r_j + skin (m)."""
+def _merge_unique(a, b):
+    """Sorted union of the sorted arrays ``a`` and ``b``."""
+    out = np.empty(a.shape[0] + b.shape[0], np.int64)
+    p = 0
+    q = 0
+    n = 0
+    while p < a.shape[0] or q < b.shape[0]:
+        if q >= b.shape[0] or (p < a.shape[0] and a[p] < b[q]):
+            v = a[p]
+            p += 1
+        elif p >= a.shape[0] or b[q] < a[p]:
+            v = b[q]
+            q += 1
+        else:
+            v = a[p]
+            p += 1
+            q += 1
+        out[n] = v
+        n += 1
+    return out[:n].copy()
+
+
+@njit(cache=True)
+def active_set(pos, radius, frozen, bond_ptr, bond_j, broken, skin, max_cells):
+    """The :class:`dem.state.ActiveSet` of the current frozen flags: the free particles, the
+    frozen ones that own a bond to a free one, and the frozen particles binned in a cell grid
+    of cell size 2 max(r) + skin (m)."""
     n = pos.shape[0]
+    na = 0
+    for i in range(n):
+        if not frozen[i]:
+            na += 1
+    active = np.empty(na, np.int64)
+    fz = np.empty(n - na, np.int64)
+    act_index = np.full(n, -1, np.int64)
+    a = 0
+    f = 0
+    for i in range(n):
+        if frozen[i]:
+            fz[f] = i
+            f += 1
+        else:
+            act_index[i] = a
+            active[a] = i
+            a += 1
+    na_anchor = 0
+    anchor = np.empty(n - na, np.int64)
+    for t in range(fz.shape[0]):
+        i = fz[t]
+        for b in range(bond_ptr[i], bond_ptr[i + 1]):
+            if broken[b] == 0 and not frozen[bond_j[b]]:
+                anchor[na_anchor] = i
+                na_anchor += 1
+                break
     cell_size = 2.0 * radius.max() + skin if n > 0 else 1.0
-    lo, h, dims = _cell_grid(pos, cell_size, max_cells)
-    cell_of, start, members = _bin(pos, lo, h, dims)
+    lo, h, dims = _cell_grid(pos, fz, cell_size, max_cells)
+    _, start, members = _bin(pos, fz, lo, h, dims)
+    return ActiveSet(active, act_index, anchor[:na_anchor].copy(), cell_size, lo, h, dims, start, members)
+
+
+@njit(cache=True)
+def build_pairs(pos, radius, clump, skin, max_cells, act):
+    """Half neighbour list of all pairs within r_i + r_j + skin (m) with a free particle:
+    ``(rows, row_ptr, cols, trow_ptr, tpairs)`` (see :class:`dem.state.PairList`)."""
+    n = pos.shape[0]
+    active, act_index = act.active, act.act_index
+    fz_lo, fz_h, fz_dims, fz_start, fz_members = act.grid_lo, act.grid_h, act.grid_dims, act.cell_start, act.cell_members
+    na = active.shape[0]
+    lo, h, dims = _cell_grid(pos, active, act.cell_size, max_cells)
+    cell_of, start, members = _bin(pos, active, lo, h, dims)
     # one distance pass: rows sized by the candidate count, then compacted
-    cap_ptr = np.zeros(n + 1, np.int64)
-    _candidates(dims, cell_of, start, cap_ptr)
-    for i in range(n):
-        cap_ptr[i + 1] += cap_ptr[i]
-    buf = np.empty(cap_ptr[n], np.int64)
-    row_ptr = np.zeros(n + 1, np.int64)
-    _scan(pos, radius, frozen, clump, skin, dims, cell_of, start, members, cap_ptr, buf, row_ptr)
-    for i in range(n):
-        row_ptr[i + 1] += row_ptr[i]
-    cols = np.empty(row_ptr[n], np.int64)
-    for i in range(n):
-        a = cap_ptr[i]
-        cols[row_ptr[i]:row_ptr[i + 1]] = buf[a:a + row_ptr[i + 1] - row_ptr[i]]
-    # transposed incidence: for each particle, the pair indices where it is the j side
-    trow_ptr = np.zeros(n + 1, np.int64)
-    for p in range(cols.shape[0]):
-        trow_ptr[cols[p] + 1] += 1
-    for i in range(n):
-        trow_ptr[i + 1] += trow_ptr[i]
+    cap_ptr = np.zeros(na + 1, np.int64)
+    _candidates(pos, active, dims, cell_of, start, fz_lo, fz_h, fz_dims, fz_start, cap_ptr)
+    for k in range(na):
+        cap_ptr[k + 1] += cap_ptr[k]
+    buf = np.empty(cap_ptr[na], np.int64)
+    cnt = np.zeros(na + 1, np.int64)
+    nlow = np.zeros(na, np.int64)
+    _scan(pos, radius, clump, skin, active, dims, cell_of, start, members, fz_lo, fz_h, fz_dims, fz_start,
+          fz_members, cap_ptr, buf, cnt, nlow)
+    # pairs (frozen j < free i) belong to the frozen particle's row: gather them sorted by (j, i)
+    nl = 0
+    for k in range(na):
+        nl += nlow[k]
+    keys = np.empty(nl, np.int64)
+    e = 0
+    for k in range(na):
+        i = active[k]
+        a = cap_ptr[k]
+        for t in range(nlow[k]):
+            keys[e] = buf[a + t] * n + i
+            e += 1
+    keys.sort()
+    fz_rows = np.empty(nl, np.int64)
+    nf = 0
+    for e in range(nl):
+        j = keys[e] // n
+        if nf == 0 or fz_rows[nf - 1] != j:
+            fz_rows[nf] = j
+            nf += 1
+    rows = _merge_unique(active, _merge_unique(act.anchor, fz_rows[:nf]))
+    nr = rows.shape[0]
+    row_ptr = np.zeros(nr + 1, np.int64)
+    e = 0  # walks ``keys``: frozen rows come in ascending order, as their keys
+    for r in range(nr):
+        i = rows[r]
+        k = act_index[i]
+        if k >= 0:
+            c = cnt[k + 1] - nlow[k]
+        else:
+            c = 0
+            while e + c < nl and keys[e + c] // n == i:
+                c += 1
+            e += c
+        row_ptr[r + 1] = row_ptr[r] + c
+    cols = np.empty(row_ptr[nr], np.int64)
+    e = 0
+    for r in range(nr):
+        i = rows[r]
+        k = act_index[i]
+        q = row_ptr[r]
+        c = row_ptr[r + 1] - q
+        if k >= 0:
+            a = cap_ptr[k] + nlow[k]
+            for t in range(c):
+                cols[q + t] = buf[a + t]
+        else:
+            for t in range(c):
+                cols[q + t] = keys[e + t] - i * n
+            e += c
+    # transposed incidence: for each free particle, the pair indices where it is the j side
+    trow_ptr = np.zeros(na + 1, np.int64)
+    for q in range(cols.shape[0]):
+        k = act_index[cols[q]]
+        if k >= 0:
+            trow_ptr[k + 1] += 1
+    for k in range(na):
+        trow_ptr[k + 1] += trow_ptr[k]
     fill = trow_ptr[:-1].copy()
-    tpairs = np.empty(cols.shape[0], np.int64)
-    for i in range(n):
-        for p in range(row_ptr[i], row_ptr[i + 1]):
-            j = cols[p]
-            tpairs[fill[j]] = p
-            fill[j] += 1
-    return row_ptr, cols, trow_ptr, tpairs
+    tpairs = np.empty(trow_ptr[na], np.int64)
+    for r in range(nr):
+        for q in range(row_ptr[r], row_ptr[r + 1]):
+            k = act_index[cols[q]]
+            if k >= 0:
+                tpairs[fill[k]] = q
+                fill[k] += 1
+    return rows, row_ptr, cols, trow_ptr, tpairs
+
+
+@njit(cache=True)
+def _find(a, lo, hi, v):
+    """First index in ``lo..hi`` of the sorted ``a`` whose value is ≥ ``v`` (``hi`` if none)."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @njit(cache=True, parallel=True)
-def transfer_history(old_row_ptr, old_cols, old_hist, row_ptr, cols, hist):
+def transfer_history(old_rows, old_row_ptr, old_cols, old_hist, rows, row_ptr, cols, hist):
     """Copy each surviving pair's history from the old list into the new one (zeros otherwise)."""
-    n = row_ptr.shape[0] - 1
-    n_old = old_row_ptr.shape[0] - 1
-    for i in prange(n):
-        for p in range(row_ptr[i], row_ptr[i + 1]):
+    nr = rows.shape[0]
+    n_old = old_rows.shape[0]
+    for r in prange(nr):
+        i = rows[r]
+        ro = _find(old_rows, 0, n_old, i)
+        has_old = ro < n_old and old_rows[ro] == i
+        for p in range(row_ptr[r], row_ptr[r + 1]):
             j = cols[p]
             for k in range(hist.shape[1]):
                 hist[p, k] = 0.0
-            if i < n_old:
+            if has_old:
                 # rows are sorted: binary search
-                a = old_row_ptr[i]
-                b = old_row_ptr[i + 1]
-                while a < b:
-                    mid = (a + b) // 2
-                    if old_cols[mid] < j:
-                        a = mid + 1
-                    else:
-                        b = mid
-                if a < old_row_ptr[i + 1] and old_cols[a] == j:
+                a = _find(old_cols, old_row_ptr[ro], old_row_ptr[ro + 1], j)
+                if a < old_row_ptr[ro + 1] and old_cols[a] == j:
                     for k in range(hist.shape[1]):
                         hist[p, k] = old_hist[a, k]

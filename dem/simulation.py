@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from . import engine
+from . import neighbour
 from .clumps import DEFAULT_SCALE, quat_mul, quat_to_matrix, resolve_shape
 from .contact import ROLLING_MODELS
 from .geometry.mesh import MeshTopology
@@ -106,7 +107,8 @@ class Simulation:
                                  np.zeros(n), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.uint8),
                                  z.copy(), np.zeros(n, np.int64))
         self._c: ClumpArrays = empty_clumps()
-        self._pl = empty_pair_list(0)
+        self._pl = empty_pair_list()
+        self._act = None  # ActiveSet of the current frozen flags, made with the pair list
         self._bonds: Bonds = empty_bonds(0)
         self._bond_dt: float | None = None  # time-step limit of the bonds (s)
         self._slots = (empty_wall_slots(0, engine.MAX_WALL_CONTACTS), empty_wall_slots(0, engine.MAX_WALL_CONTACTS))
@@ -373,10 +375,18 @@ class Simulation:
         p.frozen[ids] = 1
         for a in (p.vel, p.omega, p.force, p.torque):
             a[ids] = 0.0
+        # the kernels no longer visit them: clear what they would otherwise have left behind
+        for s in self._slots:
+            s.count[ids] = 0
+        work = getattr(self, "_work", None)
+        if work is not None and work[0].shape[0] == self.n_particles:
+            work[0][ids] = 0.0  # danger
+            work[1][ids] = 0.0  # displacement²
         self._need_rebuild = True
 
     def unfreeze(self, ids) -> None:
-        """Release held particles ``ids`` (they start at rest)."""
+        """Release held particles ``ids`` (they start at rest, and their forces are computed from
+        the next step on: the first half kick of that step still sees their held force, zero)."""
         ids = np.asarray(ids, dtype=np.int64)
         if np.any(self._p.frozen[ids]):
             self._p.frozen[ids] = 0
@@ -659,7 +669,7 @@ class Simulation:
         has = pl.bond >= 0
         bonded[has] = self._bonds.broken[pl.bond[has]] == bondlib.BROKEN_INTACT
         touch = pl.touch.astype(bool) & ~bonded
-        rows = np.repeat(np.arange(self.n_particles), np.diff(pl.row_ptr))
+        rows = np.repeat(pl.rows, np.diff(pl.row_ptr))
         i, j = rows[touch], pl.cols[touch]
         d = np.linalg.norm(p.pos[i] - p.pos[j], axis=1)
         ovl = p.radius[i] + p.radius[j] - d
@@ -689,7 +699,10 @@ class Simulation:
         if self._limits is None:
             self._limits = self._stability_limits()
         if self._need_rebuild:
-            self._pl, _ = engine._rebuild(self._p, self._pl, self._bonds, self.skin, self._max_cells())
+            p, b = self._p, self._bonds
+            self._act = neighbour.active_set(p.pos, p.radius, p.frozen, b.ptr, b.j, b.broken, self.skin,
+                                             self._max_cells())
+            self._pl, _ = engine._rebuild(p, self._pl, b, self._act, self.skin, self._max_cells())
             self._need_rebuild = False
 
     def _stability_limits(self) -> np.ndarray:
@@ -829,13 +842,14 @@ class Simulation:
         a, b = self._slots
         ovl, disp2, isum, scratch = self._work_buffers()
         # a parallel region costs a few µs and far more when the cores are shared: small
-        # systems run on one thread (same numbers: the kernels do not depend on threads)
+        # systems (counted in free particles: the kernels skip the frozen ones) run on one
+        # thread (same numbers: the kernels do not depend on threads)
         threads = numba.get_num_threads()
-        if self.n_particles < SMALL_SYSTEM:
+        if self._act.active.shape[0] < SMALL_SYSTEM:
             numba.set_num_threads(1)
         try:
             status, done, t, pl, a, b, rebuilds = engine.advance(
-                k, self._p, self._pl, self._bonds, self._c, self._wall_arrays, a, b, self._table, self.gravity,
+                k, self._p, self._pl, self._act, self._bonds, self._c, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
                 self._limits, self._need_forces, ovl, disp2, isum, scratch)
         finally:

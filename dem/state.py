@@ -34,11 +34,32 @@ clump's contiguous) and ``offset`` (M,3): member centres in the principal frame 
 
 PairList = namedtuple(
     "PairList",
-    ["row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pj", "bond"],
+    ["rows", "row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pj", "bond"],
 )
-PairList.__doc__ = """Half Verlet list (CSR) with per-pair history and, for each touching pair, ``pj``
-(P, 6): the force on i (N; −that on j) and the torque on j (N m), side by side in memory;
-``bond`` (P): index of the pair's intact bond or −1."""
+PairList.__doc__ = """Half Verlet list (CSR over the rows that need one) with per-pair history and, for
+each touching pair, ``pj`` (P, 6): the force on i (N; −that on j) and the torque on j (N m),
+side by side in memory; ``bond`` (P): index of the pair's intact bond or −1.
+
+``rows`` (R, sorted particle ids): every free particle, and the frozen ones that have a pair
+(a free neighbour with a larger id) or an intact bond to a free particle; row k is
+``cols[row_ptr[k]:row_ptr[k + 1]]`` (j > rows[k], sorted). ``trow_ptr`` (A+1) and ``tpairs``:
+for the k-th free particle ``ActiveSet.active[k]``, the pairs in which it is the j side
+(the j side of a frozen particle is never gathered). Without frozen particles ``rows`` is
+0…N−1 and this is the plain half list."""
+
+ActiveSet = namedtuple(
+    "ActiveSet",
+    ["active", "act_index", "anchor", "cell_size", "grid_lo", "grid_h", "grid_dims", "cell_start", "cell_members"],
+)
+ActiveSet.__doc__ = """What the step kernels loop over, rebuilt whenever the frozen flags (or the particles
+or bonds) change (:func:`dem.neighbour.active_set`): ``active`` (A) sorted ids of the free
+particles (the step kernels run ``for k in prange(A): i = active[k]``), ``act_index`` (N) the
+position of each particle in ``active`` or −1; ``anchor``: frozen particles with an intact bond
+to a free one whose pair row they own (kept as rows so a bond stretched out of reach is
+noticed); ``cell_size`` = 2 max(r) + skin (m), the least cell size of a neighbour grid; and the
+frozen particles binned once in a cell grid (they do not move): corner
+``grid_lo`` (3, m), cell size ``grid_h`` (m), ``grid_dims`` (3), CSR ``cell_start`` over the
+cells into ``cell_members`` (frozen ids)."""
 
 Bonds = namedtuple("Bonds", ["i", "j", "ptr", "params", "state", "broken"])
 Bonds.__doc__ = """Parallel bonds sorted by (i, j), i < j: ``ptr`` (N+1) CSR over i; ``params`` (B, 6):
@@ -60,12 +81,11 @@ WallArrays = namedtuple(
 WallArrays.__doc__ = """All wall primitives, packed (see dem.walls)."""
 
 
-def empty_pair_list(n: int) -> PairList:
-    """A pair list with no pairs for ``n`` particles (forces a rebuild on the first step)."""
-    z3 = np.zeros((0, 3))
-    return PairList(np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(n + 1, np.int64),
-                    np.zeros(0, np.int64), np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8),
-                    np.zeros((0, 6)), np.zeros(0, np.int64))
+def empty_pair_list(n: int = 0) -> PairList:
+    """A pair list with no rows and no pairs (a rebuild comes before the first step)."""
+    z = np.zeros(0, np.int64)
+    return PairList(z, np.zeros(1, np.int64), z.copy(), np.zeros(1, np.int64), z.copy(),
+                    np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8), np.zeros((0, 6)), z.copy())
 
 
 def empty_bonds(n: int) -> Bonds:
