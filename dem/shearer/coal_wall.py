@@ -141,6 +141,13 @@ def _shrink_overlaps(p: np.ndarray, r: np.ndarray, lx: float, ly: float) -> np.n
     return r - worst * 1.000001
 
 
+def find_neighbours(positions: np.ndarray, radii: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (i < j) of particles whose surfaces are closer than ``gap`` (m)."""
+    from ..bonds import find_bond_pairs
+
+    return find_bond_pairs(positions, radii, gap)
+
+
 def pocket_mask(cfg: ShearerConfig, positions: np.ndarray, radii: np.ndarray, phase_margin: float = 0.0) -> np.ndarray:
     """Particles within reach of the drum's cutting circle at t = 0 (removed before the run)."""
     xc, _, zc = cfg.drum_center

@@ -215,14 +215,18 @@ class BondsConfig:
     """Parallel bonds of the coal wall (DESIGN §3.3; dem.bonds).
 
     Stiffness per unit area kn = E/(R1 + R2) (E = coal.youngs_modulus), ks = kn/(2(1 + ν)).
-    Strengths keep the strain at failure of real coal: tensile strength ≈ 1 MPa over
-    E = 4.25 GPa gives ε ≈ 2.4e-4, so with the reduced E = 1e8 Pa, σc ≈ 2.5e4 Pa; τc = 2σc
-    (coal's cohesion is about twice its tensile strength). The break displacement σc/kn
-    does not depend on the bond radius; λ = 0.5 makes the bonded wall ~4x softer than
-    λ = 1 (still as stiff as its particles' contacts) and doubles the bonds' stable step."""
+    Strength: with the reduced E, the strain at failure of real coal (σt ≈ 1 MPa over
+    E = 4.25 GPa, ε ≈ 2.4e-4) would give σc ≈ 2.5e4 Pa — only twice the weight stress of a
+    1 m seam (ρ g H ≈ 1.3e4 Pa), and such a wall sheds its face lumps under gravity alone.
+    Gravity does not scale with E, so σc = 2.5e5 Pa (≈ 20 ρ g H at full scale): the intact
+    wall stands (tested), and the strain at failure, 2.4e-3, is still a displacement of
+    tens of µm for 16–30 mm lumps, far below the picks' reach. τc = 2σc (coal's cohesion is
+    about twice its tensile strength). The break displacement σc/kn does not depend on the
+    bond radius; λ = 0.5 makes the bonded wall ~4x softer than λ = 1 (still as stiff as its
+    particles' contacts) and doubles the bonds' stable step."""
 
-    normal_strength: float = 2.5e4  # σc, Pa
-    shear_strength: float = 5.0e4  # τc, Pa
+    normal_strength: float = 2.5e5  # σc, Pa
+    shear_strength: float = 5.0e5  # τc, Pa
     radius_multiplier: float = 0.5  # λ: bond radius λ·min(R1, R2)
     gap: float = 0.1  # bond every pair closer than gap × the smallest radius
     damping: float = 0.1  # ratio of critical damping of the bond springs
