@@ -33,6 +33,7 @@ import numpy as np
 
 from . import coal_wall, metrics
 from .config import ConfigError, ShearerConfig, resolve
+from .geometry import static_extent_x
 from .scene import build_scene
 
 __all__ = ["run_scenario", "scenario_config", "N_PACKINGS", "SUMMARY_KEYS"]
@@ -358,6 +359,13 @@ def _render(sim, cfg: ShearerConfig, exc: np.ndarray, codes: np.ndarray, path: P
         else:
             for y in (-cfg.conveyor.gap, -cfg.conveyor.gap - cfg.conveyor.width, 0.0, cfg.drum.width):
                 ax.axhline(y, color="k", lw=0.6)
+        # the scene's extent (a few far-flung particles must not shrink the picture)
+        x0, x1 = static_extent_x(cfg)
+        ax.set_xlim(x0, x1)
+        if b == 2:
+            ax.set_ylim(-0.02, cfg.coal_wall.height + 0.05)
+        else:
+            ax.set_ylim(-cfg.conveyor.gap - cfg.conveyor.width - 0.05, cfg.coal_wall.depth + 0.05)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("z (m)" if b == 2 else "y (m)")
