@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import FASTMATH
+from .contact import FASTMATH, onto_plane
 
 # columns of Bonds.params
 B_RADIUS, B_KN, B_KS, B_SIGMA, B_TAU, B_ZETA = 0, 1, 2, 3, 4, 5
@@ -38,25 +38,6 @@ N_STATE = 8
 BROKEN_INTACT = 0
 BROKEN_STRESS = 1
 BROKEN_SEPARATED = 2  # the two particles drifted beyond the neighbour-list reach while bonded
-
-
-@njit(cache=True)
-def _to_plane(state, b, k, nx, ny, nz):
-    """Rotate the 3-vector state[b, k:k+3] onto the plane normal to n, keeping its length."""
-    x, y, z = state[b, k], state[b, k + 1], state[b, k + 2]
-    old2 = x * x + y * y + z * z
-    if old2 > 0.0:
-        c = x * nx + y * ny + z * nz
-        x -= c * nx
-        y -= c * ny
-        z -= c * nz
-        new2 = x * x + y * y + z * z
-        if new2 > 0.0:
-            s = math.sqrt(old2 / new2)
-            x *= s
-            y *= s
-            z *= s
-    return x, y, z
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -82,12 +63,12 @@ def bond_force(b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, params, state, 
     wtx, wty, wtz = wx - wn * nx, wy - wn * ny, wz - wn * nz
     # normal force (compression positive), shear force, twisting and bending moments on i
     fn = state[b, 0] - kn * area * vn * dt
-    ftx, fty, ftz = _to_plane(state, b, 1, nx, ny, nz)
+    ftx, fty, ftz = onto_plane(state[b, 1], state[b, 2], state[b, 3], nx, ny, nz)
     ftx -= ks * area * vtx * dt
     fty -= ks * area * vty * dt
     ftz -= ks * area * vtz * dt
     mn = state[b, 4] - ks * polar * wn * dt
-    mtx, mty, mtz = _to_plane(state, b, 5, nx, ny, nz)
+    mtx, mty, mtz = onto_plane(state[b, 5], state[b, 6], state[b, 7], nx, ny, nz)
     mtx -= kn * inertia * wtx * dt
     mty -= kn * inertia * wty * dt
     mtz -= kn * inertia * wtz * dt

@@ -36,6 +36,25 @@ FASTMATH = {"contract", "arcp", "nsz"}
 
 
 @njit(cache=True, fastmath=FASTMATH)
+def onto_plane(x, y, z, nx, ny, nz):
+    """The vector (x, y, z) rotated onto the plane normal to the unit vector n, keeping its
+    length (how incremental springs follow a turning contact; zero stays zero)."""
+    old2 = x * x + y * y + z * z
+    if old2 > 0.0:
+        c = x * nx + y * ny + z * nz
+        x -= c * nx
+        y -= c * ny
+        z -= c * nz
+        new2 = x * x + y * y + z * z
+        if new2 > 0.0:
+            s = math.sqrt(old2 / new2)
+            x *= s
+            y *= s
+            z *= s
+    return x, y, z
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
                   e_star, g_star, beta, mu_s, mu_r, rolling_model, dt, hist, q):
     """Contact force and rolling torque on body *i* from body *j*.
@@ -61,21 +80,7 @@ def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
     vty = vy - vn * ny
     vtz = vz - vn * nz
     # rotate the spring onto the current contact plane, keeping its length
-    xx = hist[q, 0]
-    xy = hist[q, 1]
-    xz = hist[q, 2]
-    old2 = xx * xx + xy * xy + xz * xz
-    if old2 > 0.0:
-        xn = xx * nx + xy * ny + xz * nz
-        xx -= xn * nx
-        xy -= xn * ny
-        xz -= xn * nz
-        new2 = xx * xx + xy * xy + xz * xz
-        if new2 > 0.0:
-            s = math.sqrt(old2 / new2)
-            xx *= s
-            xy *= s
-            xz *= s
+    xx, xy, xz = onto_plane(hist[q, 0], hist[q, 1], hist[q, 2], nx, ny, nz)
     xx += vtx * dt
     xy += vty * dt
     xz += vtz * dt
