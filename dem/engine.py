@@ -393,8 +393,15 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
             cell = grid_off[mm] + (cxi * grid_dims[mm, 1] + cyi) * grid_dims[mm, 2] + czi
             base = i * MAX_MESH_CANDIDATES
             nc = 0
+            rad2_out = rad * rad * (1.0 + 1e-9)  # a hair wider than the contact test below
             for q in range(cell_ptr[cell], cell_ptr[cell + 1]):
                 tt = cell_tris[q]
+                # the distance to a triangle is at least the distance to its plane: most of a
+                # cell's triangles are rejected by this one dot product
+                dn = ((bx - tris[tt, 0, 0]) * tri_normal[tt, 0] + (by - tris[tt, 0, 1]) * tri_normal[tt, 1]
+                      + (bz - tris[tt, 0, 2]) * tri_normal[tt, 2])
+                if dn * dn >= rad2_out:
+                    continue
                 cpx, cpy, cpz, reg = closest_point_triangle(bx, by, bz, tris, tt)
                 ddx, ddy, ddz = bx - cpx, by - cpy, bz - cpz
                 dd2 = ddx * ddx + ddy * ddy + ddz * ddz

@@ -9,7 +9,8 @@ history is carried from the previous list by :func:`transfer_history`.
 
 The cost of a build scales with the *free* (active) particles: they are binned afresh, while
 the frozen ones, which do not move, are binned once per change of the frozen set
-(:func:`active_set`) and only looked up around each free particle. Without frozen particles
+(:func:`active_set`) and only looked up around each free particle. The free particles'
+grid is hashed (:func:`_hash_bin`): its cost does not grow with how far apart they fly. Without frozen particles
 the list is the plain half list of all N rows, identical to a full search.
 """
 from __future__ import annotations
@@ -83,10 +84,64 @@ def _bin(pos, idx, lo, h, dims):
     return cell_of, counts, members
 
 
+_HASH_BITS = 21  # cell coordinates are packed in 21 bits each
+
+
 @njit(cache=True)
-def _cell_coords(c, dims):
-    """(cx, cy, cz) of linear cell index ``c`` = (cx·ny + cy)·nz + cz."""
-    return c // (dims[1] * dims[2]), (c // dims[2]) % dims[1], c % dims[2]
+def _cell_key(cx, cy, cz):
+    """One int64 for the cell (cx, cy, cz), each in [0, 2²¹)."""
+    return (cx << 42) | (cy << 21) | cz
+
+
+@njit(cache=True)
+def _bucket(cx, cy, cz, mask):
+    """Hash bucket of cell (cx, cy, cz) (Teschner et al. 2003)."""
+    return ((cx * 73856093) ^ (cy * 19349663) ^ (cz * 83492791)) & mask
+
+
+@njit(cache=True)
+def _hash_bin(pos, idx, cell_size):
+    """The free particles ``idx`` binned in a *hashed* cell grid of cell size ``cell_size`` (m):
+    memory and time O(len(idx)) however far apart they are (a dense grid over their bounding
+    box costs its volume: one particle flung far from the others made a rebuild cost
+    milliseconds). Returns ``(lo, h, dims, cell_of, mask, start, members, member_key)``: the
+    grid's corner, cell size and extent in cells; each particle's packed cell key
+    (:func:`_cell_key`); buckets ``0..mask`` with CSR ``start`` over ``members`` (ascending ids
+    within a bucket when ``idx`` ascends) and each member's cell key, so a search that visits
+    a bucket skips the members of other cells that share it."""
+    n = idx.shape[0]
+    lo, h, dims = _cell_grid(pos, idx, cell_size, 1 << 62)
+    while max(dims[0], dims[1], dims[2]) >= (1 << _HASH_BITS):
+        h *= 2.0
+        for d in range(3):
+            dims[d] = (dims[d] + 1) // 2 + 1
+    nb = 1
+    while nb < 2 * n:
+        nb *= 2
+    mask = nb - 1
+    cell_of = np.empty(n, np.int64)
+    bucket = np.empty(n, np.int64)
+    start = np.zeros(nb + 1, np.int64)
+    for k in range(n):
+        i = idx[k]
+        cx = min(dims[0] - 1, int((pos[i, 0] - lo[0]) / h))
+        cy = min(dims[1] - 1, int((pos[i, 1] - lo[1]) / h))
+        cz = min(dims[2] - 1, int((pos[i, 2] - lo[2]) / h))
+        cell_of[k] = _cell_key(cx, cy, cz)
+        b = _bucket(cx, cy, cz, mask)
+        bucket[k] = b
+        start[b + 1] += 1
+    for b in range(nb):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    members = np.empty(n, np.int64)
+    member_key = np.empty(n, np.int64)
+    for k in range(n):
+        b = bucket[k]
+        members[fill[b]] = idx[k]
+        member_key[fill[b]] = cell_of[k]
+        fill[b] += 1
+    return lo, h, dims, cell_of, mask, start, members, member_key
 
 
 @njit(cache=True)
@@ -115,15 +170,28 @@ def _column_count(start, dims, cx, cy, cz):
     return k
 
 
+@njit(cache=True)
+def _unpack(key):
+    """(cx, cy, cz) of a packed cell key."""
+    m = (1 << _HASH_BITS) - 1
+    return key >> 42, (key >> 21) & m, key & m
+
+
 @njit(cache=True, parallel=True)
-def _candidates(pos, active, dims, cell_of, start, fz_lo, fz_h, fz_dims, fz_start, cap):
-    """Upper bound of each free particle's neighbours: the members of its 27 surrounding cells
-    in the grid of the free particles and in that of the frozen ones."""
+def _candidates(pos, active, dims, cell_of, mask, start, fz_lo, fz_h, fz_dims, fz_start, cap):
+    """Upper bound of each free particle's neighbours: the members of the hash buckets of its
+    27 surrounding cells in the grid of the free particles and of its 27 cells in that of the
+    frozen ones."""
     n = active.shape[0]
     for k in prange(n):
         i = active[k]
-        cx, cy, cz = _cell_coords(cell_of[k], dims)
-        m = _column_count(start, dims, cx, cy, cz)
+        cx, cy, cz = _unpack(cell_of[k])
+        m = 0
+        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                    b = _bucket(ax, ay, az, mask)
+                    m += start[b + 1] - start[b]
         fx = _grid_coord(pos[i, 0], fz_lo[0], fz_h, fz_dims[0])
         fy = _grid_coord(pos[i, 1], fz_lo[1], fz_h, fz_dims[1])
         fz = _grid_coord(pos[i, 2], fz_lo[2], fz_h, fz_dims[2])
@@ -132,34 +200,36 @@ def _candidates(pos, active, dims, cell_of, start, fz_lo, fz_h, fz_dims, fz_star
 
 
 @njit(cache=True, parallel=True)
-def _scan(pos, radius, clump, skin, active, dims, cell_of, start, members, fz_lo, fz_h, fz_dims, fz_start,
-          fz_members, cap_ptr, buf, counts, nlow):
+def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members, member_key, fz_lo, fz_h, fz_dims,
+          fz_start, fz_members, cap_ptr, buf, counts, nlow):
     """For each free particle i: its free neighbours j > i and all its frozen neighbours, within
     r_i + r_j + skin, sorted by j into its ``buf`` row (``counts[k + 1]`` of them, the first
     ``nlow[k]`` the frozen ones with j < i, whose pair belongs to row j)."""
     n = active.shape[0]
     for k in prange(n):
         i = active[k]
-        cx, cy, cz = _cell_coords(cell_of[k], dims)
+        cx, cy, cz = _unpack(cell_of[k])
         xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i]
         ci = clump[i]
         c = 0
         base = cap_ptr[k]
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                b = (ax * dims[1] + ay) * dims[2]
-                # the cells cz-1..cz+1 of one column are contiguous in ``members``
-                for m in range(start[b + max(cz - 1, 0)], start[b + min(cz + 2, dims[2])]):
-                    j = members[m]
-                    if j <= i or (ci >= 0 and clump[j] == ci):
-                        continue
-                    dx = xi - pos[j, 0]
-                    dy = yi - pos[j, 1]
-                    dz = zi - pos[j, 2]
-                    cut = ri + radius[j] + skin
-                    if dx * dx + dy * dy + dz * dz < cut * cut:
-                        buf[base + c] = j
-                        c += 1
+                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                    key = _cell_key(ax, ay, az)
+                    b = _bucket(ax, ay, az, mask)
+                    for m in range(start[b], start[b + 1]):
+                        j = members[m]
+                        # a bucket holds every cell that hashes to it: members of this cell only
+                        if member_key[m] != key or j <= i or (ci >= 0 and clump[j] == ci):
+                            continue
+                        dx = xi - pos[j, 0]
+                        dy = yi - pos[j, 1]
+                        dz = zi - pos[j, 2]
+                        cut = ri + radius[j] + skin
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            buf[base + c] = j
+                            c += 1
         fx = _grid_coord(xi, fz_lo[0], fz_h, fz_dims[0])
         fy = _grid_coord(yi, fz_lo[1], fz_h, fz_dims[1])
         fz = _grid_coord(zi, fz_lo[2], fz_h, fz_dims[2])
@@ -257,18 +327,17 @@ def build_pairs(pos, radius, clump, skin, max_cells, act):
     active, act_index = act.active, act.act_index
     fz_lo, fz_h, fz_dims, fz_start, fz_members = act.grid_lo, act.grid_h, act.grid_dims, act.cell_start, act.cell_members
     na = active.shape[0]
-    lo, h, dims = _cell_grid(pos, active, act.cell_size, max_cells)
-    cell_of, start, members = _bin(pos, active, lo, h, dims)
+    lo, h, dims, cell_of, mask, start, members, member_key = _hash_bin(pos, active, act.cell_size)
     # one distance pass: rows sized by the candidate count, then compacted
     cap_ptr = np.zeros(na + 1, np.int64)
-    _candidates(pos, active, dims, cell_of, start, fz_lo, fz_h, fz_dims, fz_start, cap_ptr)
+    _candidates(pos, active, dims, cell_of, mask, start, fz_lo, fz_h, fz_dims, fz_start, cap_ptr)
     for k in range(na):
         cap_ptr[k + 1] += cap_ptr[k]
     buf = np.empty(cap_ptr[na], np.int64)
     cnt = np.zeros(na + 1, np.int64)
     nlow = np.zeros(na, np.int64)
-    _scan(pos, radius, clump, skin, active, dims, cell_of, start, members, fz_lo, fz_h, fz_dims, fz_start,
-          fz_members, cap_ptr, buf, cnt, nlow)
+    _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members, member_key, fz_lo, fz_h, fz_dims,
+          fz_start, fz_members, cap_ptr, buf, cnt, nlow)
     # pairs (frozen j < free i) belong to the frozen particle's row: gather them sorted by (j, i)
     nl = 0
     for k in range(na):

@@ -250,16 +250,18 @@ class Simulation:
 
     def add_bonds(self, ids=None, *, normal_strength: float, shear_strength: float, gap: float | None = None,
                   radius_multiplier: float = 1.0, normal_stiffness: float | None = None,
-                  shear_stiffness: float | None = None, damping: float = 0.0) -> int:
+                  shear_stiffness: float | None = None, damping: float = 0.0,
+                  modulus: float | None = None) -> int:
         """Glue with parallel bonds (:mod:`dem.bonds`) every pair among ``ids`` (default: all
         particles) whose surfaces are closer than ``gap`` (m; default 0.1 × the smallest radius,
         at most the Verlet skin); returns the number of new bonds.
 
         ``normal_strength`` σc and ``shear_strength`` τc (Pa); bond radius λ·min(R1, R2) with
         λ = ``radius_multiplier``; stiffness per unit area (N/m³): ``normal_stiffness`` kn,
-        default E/(R1 + R2) with E the mean Young's modulus of the two materials (PFC's
-        convention), ``shear_stiffness`` ks, default kn/(2(1 + ν)); ``damping`` ratio ζ of
-        critical (default 0). Pairs already bonded are left as they are.
+        default Ē/(R1 + R2) with the bond modulus Ē = ``modulus`` (Pa; default the mean Young's
+        modulus of the two materials: PFC's convention), ``shear_stiffness`` ks, default
+        kn/(2(1 + ν)); ``damping`` ratio ζ of critical (default 0). Pairs already bonded are
+        left as they are.
         """
         n = self.n_particles
         if n == 0:
@@ -274,6 +276,11 @@ class Simulation:
         for name, v in (("normal_stiffness", normal_stiffness), ("shear_stiffness", shear_stiffness)):
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive stiffness per unit area in N/m³ (got {v!r})")
+        if modulus is not None:
+            if not (math.isfinite(modulus) and modulus > 0):
+                raise ValueError(f"modulus must be a positive bond modulus in Pa (got {modulus!r})")
+            if normal_stiffness is not None:
+                raise ValueError("give either modulus (Pa) or normal_stiffness (N/m³), not both")
         sel = np.arange(n) if ids is None else np.unique(np.asarray(ids, dtype=np.int64))
         if sel.size and (sel[0] < 0 or sel[-1] >= n):
             raise ValueError(f"ids must be particle ids in [0, {n - 1}]")
@@ -293,7 +300,8 @@ class Simulation:
         e = np.array([self.materials[names[int(k)]].youngs_modulus for k in range(len(names))])
         nu = np.array([self.materials[names[int(k)]].poisson_ratio for k in range(len(names))])
         ti, tj = p.mtype[i], p.mtype[j]
-        kn = (0.5 * (e[ti] + e[tj]) / (p.radius[i] + p.radius[j]) if normal_stiffness is None
+        e_bond = 0.5 * (e[ti] + e[tj]) if modulus is None else float(modulus)
+        kn = (e_bond / (p.radius[i] + p.radius[j]) if normal_stiffness is None
               else np.full(i.size, float(normal_stiffness)))
         ks = (kn / (2.0 * (1.0 + 0.5 * (nu[ti] + nu[tj]))) if shear_stiffness is None
               else np.full(i.size, float(shear_stiffness)))

@@ -141,6 +141,15 @@ def _shrink_overlaps(p: np.ndarray, r: np.ndarray, lx: float, ly: float) -> np.n
     return r - worst * 1.000001
 
 
+def add_bonds(sim, cfg: ShearerConfig) -> int:
+    """Glue the wall in ``sim`` (coal spheres only) with the parallel bonds of ``cfg.bonds``
+    (bond modulus ``modulus_ratio`` × the coal's E); returns the number of bonds."""
+    b = cfg.bonds
+    return sim.add_bonds(normal_strength=b.normal_strength, shear_strength=b.shear_strength,
+                         gap=b.gap * float(sim.radii.min()), radius_multiplier=b.radius_multiplier,
+                         damping=b.damping, modulus=b.modulus_ratio * cfg.coal.youngs_modulus)
+
+
 def find_neighbours(positions: np.ndarray, radii: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (i < j) of particles whose surfaces are closer than ``gap`` (m)."""
     from ..bonds import find_bond_pairs

@@ -214,7 +214,13 @@ class CoalConfig:
 class BondsConfig:
     """Parallel bonds of the coal wall (DESIGN §3.3; dem.bonds).
 
-    Stiffness per unit area kn = E/(R1 + R2) (E = coal.youngs_modulus), ks = kn/(2(1 + ν)).
+    Stiffness per unit area kn = Ē/(R1 + R2) with the bond modulus Ē = modulus_ratio × E
+    (E = coal.youngs_modulus), ks = kn/(2(1 + ν)). With Ē = E (the default, PFC's convention)
+    the bonds' stable step is ~0.55 of the contact (Rayleigh) step and sets dt. A quarter of E
+    would make dt the contact step again (~1.8x fewer steps), but it was measured to stop a
+    paper run: a parallel bond has no compressive failure, and a pick pressing a face lump
+    into its bonded neighbours (716 N) compressed that bond to 30 % of a radius, the overlap
+    limit. So the default stays 1; lower it only with a compressive check in mind.
     Strength: with the reduced E, the strain at failure of real coal (σt ≈ 1 MPa over
     E = 4.25 GPa, ε ≈ 2.4e-4) would give σc ≈ 2.5e4 Pa — only twice the weight stress of a
     1 m seam (ρ g H ≈ 1.3e4 Pa), and such a wall sheds its face lumps under gravity alone.
@@ -228,6 +234,7 @@ class BondsConfig:
     normal_strength: float = 2.5e5  # σc, Pa
     shear_strength: float = 5.0e5  # τc, Pa
     radius_multiplier: float = 0.5  # λ: bond radius λ·min(R1, R2)
+    modulus_ratio: float = 1.0  # bond modulus Ē over the coal's Young's modulus
     gap: float = 0.1  # bond every pair closer than gap × the smallest radius
     damping: float = 0.1  # ratio of critical damping of the bond springs
 
@@ -416,6 +423,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "bonds.normal_strength": (0.0, None, False, False),
     "bonds.shear_strength": (0.0, None, False, False),
     "bonds.radius_multiplier": (0.0, 1.0, False, True),
+    "bonds.modulus_ratio": (0.0, 10.0, False, True),
     "bonds.gap": (0.0, 0.25, True, True),
     "bonds.damping": (0.0, 1.0, True, True),
 }

@@ -95,9 +95,7 @@ def _build(cfg: ShearerConfig, seed: int):
     keep = ~coal_wall.pocket_mask(cfg, pos, rad)
     pos, rad = pos[keep], rad[keep]
     sim.add_spheres(pos, rad, material="coal")
-    b = cfg.bonds
-    n_bonds = sim.add_bonds(normal_strength=b.normal_strength, shear_strength=b.shear_strength,
-                            gap=b.gap * float(rad.min()), radius_multiplier=b.radius_multiplier, damping=b.damping)
+    n_bonds = coal_wall.add_bonds(sim, cfg)
     sim.freeze(np.arange(sim.n_particles))
     center = np.asarray(cfg.drum_center)
     for part in scene.walls:
@@ -238,7 +236,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             if vtk and out_dir is not None and (k + 1) % vtk_every == 0:
                 _write_vtk(sim, out_dir, exc, codes, origin, cfg)
             if bar is not None:
-                bar.update(interval)
+                bar.n = min(round(t_next, 9), bar.total)  # not += interval: the float sum overshoots
                 bar.set_postfix_str(f"excavated {row['n_excavated']}, loading {row['loading_rate']:.1f} %")
     except Exception as exc_:
         error = exc_

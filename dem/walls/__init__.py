@@ -108,19 +108,30 @@ def _mesh_grid(topo: MeshTopology, margin: float, max_cells: int = 2_000_000):
     while np.prod(np.floor(ext / h) + 1) > max_cells:
         h *= 1.5
     dims = (np.floor(ext / h) + 1).astype(np.int64)
-    lists: list[list[int]] = [[] for _ in range(int(np.prod(dims)))]
     ilo = np.clip(np.floor((tlo - lo) / h).astype(np.int64), 0, dims - 1)
     ihi = np.clip(np.floor((thi - lo) / h).astype(np.int64), 0, dims - 1)
+    # a triangle is listed in the cells of its inflated bounding box that its plane's slab of
+    # half-width ``margin`` crosses: a point of a cell within ``margin`` of the triangle is
+    # within ``margin`` of its plane, and the plane distance varies over a cell by at most
+    # ±h/2 (|nx| + |ny| + |nz|) about the centre's. A long sliver (a helical vane strip) has a
+    # box spanning many cells that its plane never comes near.
+    normals = topo.normals
+    cells, owners = [], []
     for t in range(v.shape[0]):
-        for cx in range(ilo[t, 0], ihi[t, 0] + 1):
-            for cy in range(ilo[t, 1], ihi[t, 1] + 1):
-                base = (cx * dims[1] + cy) * dims[2]
-                for cz in range(ilo[t, 2], ihi[t, 2] + 1):
-                    lists[base + cz].append(t)
-    ptr = np.zeros(len(lists) + 1, np.int64)
-    ptr[1:] = np.cumsum([len(c) for c in lists])
-    idx = np.fromiter((t for c in lists for t in c), dtype=np.int64, count=int(ptr[-1]))
-    return lo, h, dims, ptr, idx
+        ranges = [np.arange(ilo[t, d], ihi[t, d] + 1) for d in range(3)]
+        c = np.stack(np.meshgrid(*ranges, indexing="ij"), axis=-1).reshape(-1, 3)
+        centre = lo + (c + 0.5) * h
+        n = normals[t]
+        dist = np.abs((centre - v[t, 0]) @ n)
+        c = c[dist <= margin + 0.5 * h * np.abs(n).sum() + 1e-12 * h]
+        cells.append((c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2])
+        owners.append(np.full(c.shape[0], t, np.int64))
+    cell = np.concatenate(cells) if cells else np.zeros(0, np.int64)
+    tri = np.concatenate(owners) if owners else np.zeros(0, np.int64)
+    order = np.lexsort((tri, cell))  # by cell, then triangle (as the lists were built before)
+    ptr = np.zeros(int(np.prod(dims)) + 1, np.int64)
+    ptr[1:] = np.cumsum(np.bincount(cell, minlength=int(np.prod(dims))))
+    return lo, h, dims, ptr, np.ascontiguousarray(tri[order])
 
 
 def pack_walls(walls: list, margin: float) -> WallArrays:

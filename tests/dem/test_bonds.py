@@ -51,14 +51,16 @@ def _ramp_gravity(sim: Simulation, g: float, duration: float, chunk: float = 2e-
     sim.gravity[:] = (0.0, 0.0, -g)
 
 
-def test_axial_oscillation_frequency():
-    """A sphere bonded to a held one, kicked along the bond: x(t) = v0/ω sin ωt with ω = √(kn A/m)."""
-    k = E / (2 * R) * math.pi * R**2
+@pytest.mark.parametrize("modulus", [None, 0.25 * E])
+def test_axial_oscillation_frequency(modulus):
+    """A sphere bonded to a held one, kicked along the bond: x(t) = v0/ω sin ωt with ω = √(kn A/m),
+    kn = Ē/2R with the bond modulus Ē (default the material's E)."""
+    k = (E if modulus is None else modulus) / (2 * R) * math.pi * R**2
     m = RHO * 4.0 / 3.0 * math.pi * R**3
     w = math.sqrt(k / m)
     sim = _sim(dt=2 * math.pi / w / 400)
     sim.add_spheres([[0, 0, 0], [2 * R, 0, 0]], R, material="rock", velocities=[[0, 0, 0], [1e-3, 0, 0]])
-    sim.add_bonds(normal_strength=1e9, shear_strength=1e9)
+    sim.add_bonds(normal_strength=1e9, shear_strength=1e9, modulus=modulus)
     sim.freeze([0])
     xs, ts = [], []
     sim.run(duration=5 * 2 * math.pi / w, callback=lambda s: (xs.append(s.positions[1, 0] - 2 * R),
@@ -165,6 +167,8 @@ def test_frozen_particles_do_not_move():
     (dict(normal_strength=1.0, shear_strength=1.0, damping=2.0), "damping"),
     (dict(normal_strength=1.0, shear_strength=1.0, gap=1.0), "gap"),
     (dict(normal_strength=1.0, shear_strength=1.0, normal_stiffness=-1.0), "normal_stiffness"),
+    (dict(normal_strength=1.0, shear_strength=1.0, modulus=0.0), "modulus"),
+    (dict(normal_strength=1.0, shear_strength=1.0, modulus=1e8, normal_stiffness=1e9), "not both"),
     (dict(normal_strength=1.0, shear_strength=1.0, ids=[5]), "ids"),
 ])
 def test_bad_bond_input(kw, match):

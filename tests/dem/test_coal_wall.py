@@ -37,13 +37,12 @@ def test_intact_wall_stands_under_gravity(cfg):
     """Bonded with the defaults, back and bottom layers held, gravity on at once: no bond
     breaks and no lump moves by more than 2 % of its radius in 0.2 s."""
     pos, rad, _ = coal_wall.packing(cfg, seed=0)
-    c, b = cfg.coal, cfg.bonds
+    c = cfg.coal
     sim = Simulation(gravity=(0.0, 0.0, -9.81))
     sim.add_material(Material("coal", density=c.density, youngs_modulus=c.youngs_modulus,
                               poisson_ratio=c.poisson_ratio))
     sim.add_spheres(pos, rad, material="coal")
-    n_bonds = sim.add_bonds(normal_strength=b.normal_strength, shear_strength=b.shear_strength,
-                            gap=b.gap * rad.min(), radius_multiplier=b.radius_multiplier, damping=b.damping)
+    n_bonds = coal_wall.add_bonds(sim, cfg)
     assert n_bonds > 2.5 * rad.size  # a connected wall: ~6 bonds per lump
     lo, hi = cfg.coal_wall_bounds
     held = (pos[:, 1] > hi[1] - 2 * rad.max()) | (pos[:, 2] < 2 * rad.max())

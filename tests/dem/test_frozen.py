@@ -51,11 +51,17 @@ def _near_case():
     return pos, vel, frozen
 
 
-def test_build_pairs_matches_brute_force():
+@pytest.mark.parametrize("far", [0.5, 5.0e3, 1.0e6])
+def test_build_pairs_matches_brute_force(far):
+    """Also when a few free particles are far from the rest: the free particles' grid is
+    hashed, so its size does not follow their bounding box (at 1e6 m the cells must also
+    grow to keep the packed cell coordinates in range)."""
     rng = np.random.default_rng(3)
     n = 400
     pos = rng.uniform(0.0, 0.2, (n, 3))
     pos[:40] += 0.5  # free particles well outside the frozen particles' grid
+    pos[:3] += far * np.array([1.0, -0.5, 0.25])
+    pos[3] = pos[0] + [0.0, 0.0, 0.021]  # a pair far from everything else
     rad = rng.uniform(0.005, 0.012, n)
     frozen = (rng.random(n) < 0.7).astype(np.uint8)
     frozen[:40] = 0
