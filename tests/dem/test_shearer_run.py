@@ -103,6 +103,7 @@ def test_a_particle_in_the_blade_envelope_is_conveyed_towards_the_conveyor(mode)
     ({"drum.vane_thickness": 0.2}, "intersect"),
     ({"coal_wall.depth": 0.05}, "coal_wall.depth"),
     ({"bonds.radius_multiplier": 2.0}, "bonds.radius_multiplier"),
+    ({"bonds.modulus_ratio": 0.0}, "bonds.modulus_ratio"),
     ({"coal.radius": -0.01}, "coal.radius"),
     ({"no_such_key": 1}, "unknown"),
     ({"seed": "x"}, "seed"),
