@@ -380,6 +380,7 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
         # front of the tangent plane of every contact already kept (a point on or behind it
         # is the same surface seen again: a shared edge or vertex of a flat or convex patch).
         # Concave corners keep all their faces.
+        rad2_out = rad * rad * (1.0 + 1e-9)  # plane-distance rejection: a hair wider than the contact test
         for mm in range(n_mesh):
             b = mesh_body[mm]
             bx, by, bz = to_body(rot, cen, body_c0, b, x, y, z)
@@ -393,7 +394,6 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
             cell = grid_off[mm] + (cxi * grid_dims[mm, 1] + cyi) * grid_dims[mm, 2] + czi
             base = i * MAX_MESH_CANDIDATES
             nc = 0
-            rad2_out = rad * rad * (1.0 + 1e-9)  # a hair wider than the contact test below
             for q in range(cell_ptr[cell], cell_ptr[cell + 1]):
                 tt = cell_tris[q]
                 # the distance to a triangle is at least the distance to its plane: most of a

@@ -10,8 +10,9 @@ history is carried from the previous list by :func:`transfer_history`.
 The cost of a build scales with the *free* (active) particles: they are binned afresh, while
 the frozen ones, which do not move, are binned once per change of the frozen set
 (:func:`active_set`) and only looked up around each free particle. The free particles'
-grid is hashed (:func:`_hash_bin`): its cost does not grow with how far apart they fly. Without frozen particles
-the list is the plain half list of all N rows, identical to a full search.
+grid is hashed (:func:`_hash_bin`): its cost does not grow with how far apart they fly.
+Without frozen particles the list is the plain half list of all N rows, identical to a full
+search.
 """
 from __future__ import annotations
 
@@ -22,10 +23,13 @@ from numba import njit, prange
 
 from .state import ActiveSet
 
+_HASH_BITS = 21  # cell coordinates are packed in 21 bits each (so fewer than 2²¹ cells per axis)
 
 @njit(cache=True)
 def _cell_grid(pos, idx, cell_size, max_cells):
-    """Bounding box corner, cell size and dims of a grid over the particles ``idx``."""
+    """Bounding box corner, cell size and dims of a grid over the particles ``idx``: cells of
+    ``cell_size`` (m), grown until there are at most ``max_cells`` and fewer than 2²¹ along each
+    axis (so the cell count cannot overflow and a cell packs into one key, :func:`_cell_key`)."""
     n = idx.shape[0]
     lo = np.empty(3)
     hi = np.empty(3)
@@ -48,13 +52,23 @@ def _cell_grid(pos, idx, cell_size, max_cells):
     dims = np.empty(3, np.int64)
     while True:
         total = 1
+        widest = 0
         for d in range(3):
             dims[d] = max(1, int((hi[d] - lo[d]) / h) + 1)
             total *= dims[d]
-        if total <= max_cells:
+            widest = max(widest, dims[d])
+        if total <= max_cells and widest < (1 << _HASH_BITS):
             break
         h *= 1.25
     return lo, h, dims
+
+
+@njit(cache=True)
+def _cell_of(pos, i, lo, h, dims):
+    """Cell coordinates (cx, cy, cz) of particle i in a grid (corner ``lo``, cell size ``h``)."""
+    return (min(dims[0] - 1, int((pos[i, 0] - lo[0]) / h)),
+            min(dims[1] - 1, int((pos[i, 1] - lo[1]) / h)),
+            min(dims[2] - 1, int((pos[i, 2] - lo[2]) / h)))
 
 
 @njit(cache=True)
@@ -66,10 +80,7 @@ def _bin(pos, idx, lo, h, dims):
     cell_of = np.empty(n, np.int64)
     counts = np.zeros(ncell + 1, np.int64)
     for k in range(n):
-        i = idx[k]
-        cx = min(dims[0] - 1, int((pos[i, 0] - lo[0]) / h))
-        cy = min(dims[1] - 1, int((pos[i, 1] - lo[1]) / h))
-        cz = min(dims[2] - 1, int((pos[i, 2] - lo[2]) / h))
+        cx, cy, cz = _cell_of(pos, idx[k], lo, h, dims)
         c = (cx * dims[1] + cy) * dims[2] + cz
         cell_of[k] = c
         counts[c + 1] += 1
@@ -82,9 +93,6 @@ def _bin(pos, idx, lo, h, dims):
         members[fill[c]] = idx[k]
         fill[c] += 1
     return cell_of, counts, members
-
-
-_HASH_BITS = 21  # cell coordinates are packed in 21 bits each
 
 
 @njit(cache=True)
@@ -110,11 +118,7 @@ def _hash_bin(pos, idx, cell_size):
     within a bucket when ``idx`` ascends) and each member's cell key, so a search that visits
     a bucket skips the members of other cells that share it."""
     n = idx.shape[0]
-    lo, h, dims = _cell_grid(pos, idx, cell_size, 1 << 62)
-    while max(dims[0], dims[1], dims[2]) >= (1 << _HASH_BITS):
-        h *= 2.0
-        for d in range(3):
-            dims[d] = (dims[d] + 1) // 2 + 1
+    lo, h, dims = _cell_grid(pos, idx, cell_size, 1 << 62)  # any number of cells: they are hashed
     nb = 1
     while nb < 2 * n:
         nb *= 2
@@ -123,10 +127,7 @@ def _hash_bin(pos, idx, cell_size):
     bucket = np.empty(n, np.int64)
     start = np.zeros(nb + 1, np.int64)
     for k in range(n):
-        i = idx[k]
-        cx = min(dims[0] - 1, int((pos[i, 0] - lo[0]) / h))
-        cy = min(dims[1] - 1, int((pos[i, 1] - lo[1]) / h))
-        cz = min(dims[2] - 1, int((pos[i, 2] - lo[2]) / h))
+        cx, cy, cz = _cell_of(pos, idx[k], lo, h, dims)
         cell_of[k] = _cell_key(cx, cy, cz)
         b = _bucket(cx, cy, cz, mask)
         bucket[k] = b
