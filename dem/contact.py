@@ -54,7 +54,7 @@ def onto_plane(x, y, z, nx, ny, nz):
     return x, y, z
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
                   e_star, g_star, beta, mu_s, mu_r, rolling_model, dt, hist, q):
     """Contact force and rolling torque on body *i* from body *j*.

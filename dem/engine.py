@@ -73,6 +73,13 @@ def kick_drift(p, active, dt, disp2):
     return dmax
 
 
+@njit(cache=True)
+def _clear_row(a, r):
+    """a[r, :] = 0."""
+    for k in range(a.shape[1]):
+        a[r, k] = 0.0
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
     """Hertz–Mindlin forces, or parallel-bond forces for intactly bonded pairs, of every listed pair.
@@ -89,8 +96,9 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
     # would cost atomic reference counts shared by all threads.
     pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
     rows, row_ptr, cols = pl.rows, pl.row_ptr, pl.cols
-    hist, touch, pj, pair_bond = pl.hist, pl.touch, pl.pj, pl.bond
+    hist, touch, pj, pair_bond, slot = pl.hist, pl.touch, pl.pj, pl.bond, pl.slot
     bparams, bstate, broken = bonds.params, bonds.state, bonds.broken
+    has_bonds = broken.shape[0] > 0
     for r in prange(rows.shape[0]):
         i = rows[r]
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -109,13 +117,14 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
             dz = zi - pos[j, 2]
             rs = ri + radius[j]
             d2 = dx * dx + dy * dy + dz * dz
-            b = pair_bond[q]
+            b = pair_bond[q] if has_bonds else -1
             bonded = b >= 0 and broken[b] == 0
             if d2 >= rs * rs and not bonded:
                 if touch[q]:
                     touch[q] = 0
                     for k in range(HISTORY_SIZE):
                         hist[q, k] = 0.0
+                    _clear_row(pj, slot[q])
                 continue
             touch[q] = 1
             d = math.sqrt(d2)
@@ -139,6 +148,7 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
                     b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, bparams, bstate, broken)
                 if not ok and delta <= 0.0:  # broke, and the two do not touch
                     touch[q] = 0
+                    _clear_row(pj, slot[q])
                     continue
                 bonded = ok
             if not bonded:
@@ -148,9 +158,10 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
                     delta, nx, ny, nz, vx, vy, vz, wx, wy, wz,
                     ri * radius[j] / rs, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR],
                     table[ti, tj, P_BETA], table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
-            pj[q, 0] = fx
-            pj[q, 1] = fy
-            pj[q, 2] = fz
+            sq = slot[q]
+            pj[sq, 0] = fx
+            pj[sq, 1] = fy
+            pj[sq, 2] = fz
             # torque of the tangential force about each centre: −a (n × Ft)
             qx = ny * ftz - nz * fty
             qy = nz * ftx - nx * ftz
@@ -161,9 +172,9 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
             stx += -ai * qx + mx
             sty += -ai * qy + my
             stz += -ai * qz + mz
-            pj[q, 3] = -aj * qx - mx
-            pj[q, 4] = -aj * qy - my
-            pj[q, 5] = -aj * qz - mz
+            pj[sq, 3] = -aj * qx - mx
+            pj[sq, 4] = -aj * qy - my
+            pj[sq, 5] = -aj * qz - mz
             somax = max(somax, delta / min(ri, radius[j]))
         isum[i, 0] = sfx
         isum[i, 1] = sfy
@@ -175,7 +186,7 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
     return 0
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy, wwz,
                   vel, omega, radius, mass, mtype, table, rolling_model, dt,
                   old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, acc):
@@ -278,7 +289,7 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
     the parallel loop: exact, independent of the thread count)."""
     pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
     radius, mass, inv_mass, inv_inertia, mtype = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype
-    trow_ptr, tpairs, touch, pj = pl.trow_ptr, pl.tpairs, pl.touch, pl.pj
+    trow_ptr, pj = pl.trow_ptr, pl.pj
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
     body_c0, body_vel, body_omega = w.body_c0, w.body_vel, w.body_omega
@@ -321,15 +332,13 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
         ty = isum[i, 4]
         tz = isum[i, 5]
         omax = isum[i, 6]
-        for r in range(trow_ptr[k_act], trow_ptr[k_act + 1]):
-            q = tpairs[r]
-            if touch[q]:
-                fx -= pj[q, 0]
-                fy -= pj[q, 1]
-                fz -= pj[q, 2]
-                tx += pj[q, 3]
-                ty += pj[q, 4]
-                tz += pj[q, 5]
+        for r in range(trow_ptr[k_act], trow_ptr[k_act + 1]):  # rows of pj in sequence (zero when apart)
+            fx -= pj[r, 0]
+            fy -= pj[r, 1]
+            fz -= pj[r, 2]
+            tx += pj[r, 3]
+            ty += pj[r, 4]
+            tz += pj[r, 5]
         acc = (0, 0, fx, fy, fz, tx, ty, tz, omax)
         x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
         rad = radius[i]
@@ -508,7 +517,7 @@ def _rebuild(p, pl, bonds, act, skin, max_cells):
     (:class:`dem.state.ActiveSet`, which must match ``p.frozen``), carrying contact history and
     mapping bonds; returns it and the number of bonds lost to separation (see :func:`map_bonds`).
     Costs O(free particles + their pairs), not O(N)."""
-    rows, row_ptr, cols, trow_ptr, tpairs = build_pairs(p.pos, p.radius, p.clump, skin, max_cells, act)
+    rows, row_ptr, cols, trow_ptr, slot = build_pairs(p.pos, p.radius, p.clump, skin, max_cells, act)
     npairs = cols.shape[0]
     hist = np.empty((npairs, HISTORY_SIZE))
     transfer_history(pl.rows, pl.row_ptr, pl.cols, pl.hist, rows, row_ptr, cols, hist)
@@ -524,7 +533,7 @@ def _rebuild(p, pl, bonds, act, skin, max_cells):
         i = active[k]
         for d in range(3):
             pos0[i, d] = pos[i, d]
-    return PairList(rows, row_ptr, cols, trow_ptr, tpairs, hist, touch, np.zeros((npairs, 6)), pair_bond), lost
+    return PairList(rows, row_ptr, cols, trow_ptr, slot, hist, touch, np.zeros((npairs, 6)), pair_bond), lost
 
 
 @njit(cache=True)

@@ -3,7 +3,7 @@
 ``build_pairs`` returns the particles *j > i* closer than ``r_i + r_j + skin`` for every
 row *i* (:class:`dem.state.PairList`): ``rows`` (R), ``row_ptr`` (R+1), ``cols`` (P), and the
 transposed incidence of the free particles (pairs in which one is the *j* side)
-``trow_ptr``/``tpairs``. Pairs whose two particles are both frozen are dropped, and so are
+``trow_ptr``/``slot``. Pairs whose two particles are both frozen are dropped, and so are
 pairs of members of one clump (``clump`` id ≥ 0 equal; −1 marks a free sphere). Contact
 history is carried from the previous list by :func:`transfer_history`.
 
@@ -323,7 +323,7 @@ def active_set(pos, radius, frozen, bond_ptr, bond_j, broken, skin, max_cells):
 @njit(cache=True)
 def build_pairs(pos, radius, clump, skin, max_cells, act):
     """Half neighbour list of all pairs within r_i + r_j + skin (m) with a free particle:
-    ``(rows, row_ptr, cols, trow_ptr, tpairs)`` (see :class:`dem.state.PairList`)."""
+    ``(rows, row_ptr, cols, trow_ptr, slot)`` (see :class:`dem.state.PairList`)."""
     n = pos.shape[0]
     active, act_index = act.active, act.act_index
     fz_lo, fz_h, fz_dims, fz_start, fz_members = act.grid_lo, act.grid_h, act.grid_dims, act.cell_start, act.cell_members
@@ -397,15 +397,21 @@ def build_pairs(pos, radius, clump, skin, max_cells, act):
             trow_ptr[k + 1] += 1
     for k in range(na):
         trow_ptr[k + 1] += trow_ptr[k]
+    # each pair's row in the j-side buffer: grouped by free j (in pair order), then the pairs
+    # whose j is frozen (never gathered)
     fill = trow_ptr[:-1].copy()
-    tpairs = np.empty(trow_ptr[na], np.int64)
+    slot = np.empty(cols.shape[0], np.int64)
+    rest = trow_ptr[na]
     for r in range(nr):
         for q in range(row_ptr[r], row_ptr[r + 1]):
             k = act_index[cols[q]]
             if k >= 0:
-                tpairs[fill[k]] = q
+                slot[q] = fill[k]
                 fill[k] += 1
-    return rows, row_ptr, cols, trow_ptr, tpairs
+            else:
+                slot[q] = rest
+                rest += 1
+    return rows, row_ptr, cols, trow_ptr, slot
 
 
 @njit(cache=True)

@@ -682,7 +682,7 @@ class Simulation:
         d = np.linalg.norm(p.pos[i] - p.pos[j], axis=1)
         ovl = p.radius[i] + p.radius[j] - d
         keep = ovl > 0
-        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.pj[touch, :3][keep]}
+        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.pj[pl.slot[touch], :3][keep]}
 
     @property
     def n_contacts(self) -> int:

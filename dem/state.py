@@ -34,18 +34,20 @@ clump's contiguous) and ``offset`` (M,3): member centres in the principal frame 
 
 PairList = namedtuple(
     "PairList",
-    ["rows", "row_ptr", "cols", "trow_ptr", "tpairs", "hist", "touch", "pj", "bond"],
+    ["rows", "row_ptr", "cols", "trow_ptr", "slot", "hist", "touch", "pj", "bond"],
 )
-PairList.__doc__ = """Half Verlet list (CSR over the rows that need one) with per-pair history and, for
-each touching pair, ``pj`` (P, 6): the force on i (N; −that on j) and the torque on j (N m),
-side by side in memory; ``bond`` (P): index of the pair's intact bond or −1.
+PairList.__doc__ = """Half Verlet list (CSR over the rows that need one) with per-pair history and the
+j-side buffer ``pj`` (P, 6): for each touching pair, the force on i (N; −that on j) and the
+torque on j (N m), in row ``slot[q]`` of pair q (zero while it does not touch); ``bond`` (P):
+index of the pair's intact bond or −1.
 
 ``rows`` (R, sorted particle ids): every free particle, and the frozen ones that have a pair
 (a free neighbour with a larger id) or an intact bond to a free particle; row k is
-``cols[row_ptr[k]:row_ptr[k + 1]]`` (j > rows[k], sorted). ``trow_ptr`` (A+1) and ``tpairs``:
-for the k-th free particle ``ActiveSet.active[k]``, the pairs in which it is the j side
-(the j side of a frozen particle is never gathered). Without frozen particles ``rows`` is
-0…N−1 and this is the plain half list."""
+``cols[row_ptr[k]:row_ptr[k + 1]]`` (j > rows[k], sorted). ``trow_ptr`` (A+1): the pairs in
+which the k-th free particle ``ActiveSet.active[k]`` is the j side have their ``pj`` rows in
+``trow_ptr[k]:trow_ptr[k + 1]`` (in pair order), so the gather reads memory in sequence; the
+rows from ``trow_ptr[A]`` on hold the pairs whose j is frozen (never gathered). Without frozen
+particles ``rows`` is 0…N−1 and this is the plain half list."""
 
 ActiveSet = namedtuple(
     "ActiveSet",

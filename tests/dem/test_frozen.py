@@ -69,7 +69,7 @@ def test_build_pairs_matches_brute_force(far):
     clump = np.full(n, -1, np.int64)
     act = active_set(pos, rad, frozen, np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.uint8),
                      skin, 10**6)
-    rows, row_ptr, cols, trow_ptr, tpairs = build_pairs(pos, rad, clump, skin, 10**6, act)
+    rows, row_ptr, cols, trow_ptr, slot = build_pairs(pos, rad, clump, skin, 10**6, act)
     got = {(int(i), int(j)) for i, j in zip(np.repeat(rows, np.diff(row_ptr)), cols)}
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
     cut = rad[:, None] + rad[None] + skin
@@ -77,11 +77,15 @@ def test_build_pairs_matches_brute_force(far):
     assert got == set(zip(ii.tolist(), jj.tolist()))
     assert np.all(np.diff(rows) > 0) and all(np.all(np.diff(cols[a:b]) > 0) for a, b in zip(row_ptr[:-1], row_ptr[1:]))
     assert np.array_equal(act.active, np.flatnonzero(frozen == 0))
-    # j-side incidence of the free particles
+    # j-side buffer rows: those of the pairs whose j is the k-th free particle are
+    # trow_ptr[k]:trow_ptr[k + 1], in pair order; the pairs with a frozen j come after
+    assert np.array_equal(np.sort(slot), np.arange(cols.size))
     pair_i = np.repeat(rows, np.diff(row_ptr))
     for k, j in enumerate(act.active):
-        assert np.array_equal(tpairs[trow_ptr[k]:trow_ptr[k + 1]], np.flatnonzero(cols == j))
-        assert np.all(pair_i[tpairs[trow_ptr[k]:trow_ptr[k + 1]]] < j)
+        q = np.flatnonzero(cols == j)
+        assert np.array_equal(slot[q], np.arange(trow_ptr[k], trow_ptr[k + 1]))
+        assert np.all(pair_i[q] < j)
+    assert np.all(slot[frozen[cols] == 1] >= trow_ptr[-1])
     # rows: the free particles and the frozen ones that own a pair
     owners = set(np.flatnonzero(frozen == 0).tolist()) | set(ii[frozen[ii] == 1].tolist())
     assert set(rows.tolist()) == owners
