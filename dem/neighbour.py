@@ -24,6 +24,7 @@ from numba import njit, prange
 from .state import ActiveSet
 
 _HASH_BITS = 21  # cell coordinates are packed in 21 bits each (so fewer than 2²¹ cells per axis)
+ROW_ROOM = 32  # neighbour places per row in the first search pass (more are found in a second)
 
 @njit(cache=True)
 def _cell_grid(pos, idx, cell_size, max_cells):
@@ -158,54 +159,49 @@ def _grid_coord(v, lo, h, dim):
 
 
 @njit(cache=True)
-def _column_count(start, dims, cx, cy, cz):
-    """Members of the 3×3×3 cells around (cx, cy, cz) that lie inside the grid."""
-    k = 0
-    for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-        for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-            base = (ax * dims[1] + ay) * dims[2]
-            lo = max(cz - 1, 0)
-            hi = min(cz + 2, dims[2])
-            if hi > lo:
-                k += start[base + hi] - start[base + lo]
-    return k
-
-
-@njit(cache=True)
 def _unpack(key):
     """(cx, cy, cz) of a packed cell key."""
     m = (1 << _HASH_BITS) - 1
     return key >> 42, (key >> 21) & m, key & m
 
 
-@njit(cache=True, parallel=True)
-def _candidates(pos, active, dims, cell_of, mask, start, fz_lo, fz_h, fz_dims, fz_start, cap):
-    """Upper bound of each free particle's neighbours: the members of the hash buckets of its
-    27 surrounding cells in the grid of the free particles and of its 27 cells in that of the
-    frozen ones."""
-    n = active.shape[0]
-    for k in prange(n):
-        i = active[k]
-        cx, cy, cz = _unpack(cell_of[k])
-        m = 0
-        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    b = _bucket(ax, ay, az, mask)
-                    m += start[b + 1] - start[b]
-        fx = _grid_coord(pos[i, 0], fz_lo[0], fz_h, fz_dims[0])
-        fy = _grid_coord(pos[i, 1], fz_lo[1], fz_h, fz_dims[1])
-        fz = _grid_coord(pos[i, 2], fz_lo[2], fz_h, fz_dims[2])
-        m += _column_count(fz_start, fz_dims, fx, fy, fz)
-        cap[k + 1] = m
+@njit(cache=True)
+def _find(a, lo, hi, v):
+    """First index in ``lo..hi`` of the sorted ``a`` whose value is ≥ ``v`` (``hi`` if none)."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _sort_segment(a, lo, hi):
+    """Sort ``a[lo:hi]`` in place: insertion sort for a short segment (a neighbour row), else
+    numpy's sort. Not a view's ``sort()`` in a parallel loop: each view costs an atomic
+    reference count shared by the threads."""
+    if hi - lo > 48:
+        a[lo:hi].sort()
+        return
+    for p in range(lo + 1, hi):
+        v = a[p]
+        q = p - 1
+        while q >= lo and a[q] > v:
+            a[q + 1] = a[q]
+            q -= 1
+        a[q + 1] = v
 
 
 @njit(cache=True, parallel=True)
 def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members, member_key, fz_lo, fz_h, fz_dims,
           fz_start, fz_members, cap_ptr, buf, counts, nlow):
     """For each free particle i: its free neighbours j > i and all its frozen neighbours, within
-    r_i + r_j + skin, sorted by j into its ``buf`` row (``counts[k + 1]`` of them, the first
-    ``nlow[k]`` the frozen ones with j < i, whose pair belongs to row j)."""
+    r_i + r_j + skin, sorted by j into its ``buf`` row ``cap_ptr[k]:cap_ptr[k + 1]``
+    (``counts[k + 1]`` of them, the first ``nlow[k]`` the frozen ones with j < i, whose pair
+    belongs to row j). A row with more neighbours than its room is counted but not stored
+    (``counts[k + 1]`` exceeds the room): the caller scans it again with room enough."""
     n = active.shape[0]
     for k in prange(n):
         i = active[k]
@@ -214,22 +210,25 @@ def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members,
         ci = clump[i]
         c = 0
         base = cap_ptr[k]
+        room = cap_ptr[k + 1] - base
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
                 for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
                     key = _cell_key(ax, ay, az)
                     b = _bucket(ax, ay, az, mask)
-                    for m in range(start[b], start[b + 1]):
+                    # a bucket's members ascend: start at the first one above i
+                    for m in range(_find(members, start[b], start[b + 1], i + 1), start[b + 1]):
                         j = members[m]
                         # a bucket holds every cell that hashes to it: members of this cell only
-                        if member_key[m] != key or j <= i or (ci >= 0 and clump[j] == ci):
+                        if member_key[m] != key or (ci >= 0 and clump[j] == ci):
                             continue
                         dx = xi - pos[j, 0]
                         dy = yi - pos[j, 1]
                         dz = zi - pos[j, 2]
                         cut = ri + radius[j] + skin
                         if dx * dx + dy * dy + dz * dz < cut * cut:
-                            buf[base + c] = j
+                            if c < room:
+                                buf[base + c] = j
                             c += 1
         fx = _grid_coord(xi, fz_lo[0], fz_h, fz_dims[0])
         fy = _grid_coord(yi, fz_lo[1], fz_h, fz_dims[1])
@@ -249,12 +248,14 @@ def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members,
                     dz = zi - pos[j, 2]
                     cut = ri + radius[j] + skin
                     if dx * dx + dy * dy + dz * dz < cut * cut:
-                        buf[base + c] = j
+                        if c < room:
+                            buf[base + c] = j
                         c += 1
                         if j < i:
                             low += 1
         # sort the row by j so the list does not depend on cell traversal order
-        buf[base:base + c].sort()
+        if c <= room:
+            _sort_segment(buf, base, base + c)
         counts[k + 1] = c
         nlow[k] = low
 
@@ -329,16 +330,45 @@ def build_pairs(pos, radius, clump, skin, max_cells, act):
     fz_lo, fz_h, fz_dims, fz_start, fz_members = act.grid_lo, act.grid_h, act.grid_dims, act.cell_start, act.cell_members
     na = active.shape[0]
     lo, h, dims, cell_of, mask, start, members, member_key = _hash_bin(pos, active, act.cell_size)
-    # one distance pass: rows sized by the candidate count, then compacted
-    cap_ptr = np.zeros(na + 1, np.int64)
-    _candidates(pos, active, dims, cell_of, mask, start, fz_lo, fz_h, fz_dims, fz_start, cap_ptr)
-    for k in range(na):
-        cap_ptr[k + 1] += cap_ptr[k]
-    buf = np.empty(cap_ptr[na], np.int64)
+    # one distance pass with ROW_ROOM places per row (a few rows with more are scanned again),
+    # then the rows compacted. A room sized by each row's candidates (the members of its 27
+    # cells, ~300 in a dense bed) made a buffer of tens of MB whose fresh pages cost more
+    # than the search.
+    room_ptr = np.arange(na + 1) * ROW_ROOM
+    wide = np.empty(na * ROW_ROOM, np.int64)
     cnt = np.zeros(na + 1, np.int64)
     nlow = np.zeros(na, np.int64)
     _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members, member_key, fz_lo, fz_h, fz_dims,
-          fz_start, fz_members, cap_ptr, buf, cnt, nlow)
+          fz_start, fz_members, room_ptr, wide, cnt, nlow)
+    over = np.flatnonzero(cnt[1:] > ROW_ROOM)
+    no = over.shape[0]
+    over_ptr = np.zeros(no + 1, np.int64)
+    for t in range(no):
+        over_ptr[t + 1] = over_ptr[t] + cnt[over[t] + 1]
+    over_buf = np.empty(over_ptr[no], np.int64)
+    if no > 0:
+        over_cnt = np.zeros(no + 1, np.int64)
+        over_low = np.zeros(no, np.int64)
+        _scan(pos, radius, clump, skin, active[over], dims, cell_of[over], mask, start, members, member_key, fz_lo,
+              fz_h, fz_dims, fz_start, fz_members, over_ptr, over_buf, over_cnt, over_low)
+        for t in range(no):
+            nlow[over[t]] = over_low[t]
+    cap_ptr = np.zeros(na + 1, np.int64)
+    for k in range(na):
+        cap_ptr[k + 1] = cap_ptr[k] + cnt[k + 1]
+    buf = np.empty(cap_ptr[na], np.int64)
+    t = 0
+    for k in range(na):
+        a = cap_ptr[k]
+        if cnt[k + 1] > ROW_ROOM:
+            b = over_ptr[t]
+            for e in range(cnt[k + 1]):
+                buf[a + e] = over_buf[b + e]
+            t += 1
+        else:
+            b = room_ptr[k]
+            for e in range(cnt[k + 1]):
+                buf[a + e] = wide[b + e]
     # pairs (frozen j < free i) belong to the frozen particle's row: gather them sorted by (j, i)
     nl = 0
     for k in range(na):
@@ -412,18 +442,6 @@ def build_pairs(pos, radius, clump, skin, max_cells, act):
                 slot[q] = rest
                 rest += 1
     return rows, row_ptr, cols, trow_ptr, slot
-
-
-@njit(cache=True)
-def _find(a, lo, hi, v):
-    """First index in ``lo..hi`` of the sorted ``a`` whose value is ≥ ``v`` (``hi`` if none)."""
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if a[mid] < v:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
 
 
 @njit(cache=True, parallel=True)
