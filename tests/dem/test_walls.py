@@ -54,6 +54,34 @@ def _triangle_under(v, t, xy):
     return int(np.flatnonzero(inside)[0])
 
 
+# --------------------------------------------------------------------------- many bounces
+
+
+def test_sphere_bouncing_in_a_box_meets_every_plane_after_many_list_builds():
+    """A sphere crossing a box of six planes many times, elastic and frictionless, with
+    hundreds of list builds on the way, bounces off each: it stays inside (to within its
+    Hertz overlap, < 2 % of R here) and keeps its speed components (|v| per axis, to 2e-3 relative: the rebound of an
+    elastic, frictionless contact normal to an axis only flips that component, up to the
+    velocity-Verlet error of ~3e-5 per Hertz impact at dt = 0.2 T_Rayleigh)."""
+    L = 0.2
+    sim = Simulation(gravity=(0.0, 0.0, 0.0))
+    sim.set_interaction("coal", "steel", Interaction(restitution=1.0, sliding_friction=0.0, rolling_friction=0.0))
+    v0 = np.array([3.1, 1.7, -2.3])
+    sim.add_spheres([[0.1, 0.1, 0.1]], R, velocities=[v0])
+    for d in range(3):
+        n = np.zeros(3)
+        n[d] = 1.0
+        sim.add_plane(np.zeros(3), n)
+        sim.add_plane(n * L, -n)
+    lo, hi = [], []
+    sim.run(duration=0.4, callback=lambda s: (lo.append(s.positions[0].min()), hi.append(s.positions[0].max())),
+            every=20)
+    bounces = np.floor(0.4 * np.abs(v0) / (L - 2 * R)).sum()
+    assert bounces >= 14 and sim.n_rebuilds > 100
+    assert min(lo) > 0.98 * R and max(hi) < L - 0.98 * R
+    np.testing.assert_allclose(np.abs(sim.velocities[0]), np.abs(v0), rtol=2e-3)
+
+
 # --------------------------------------------------------------------------- flat mesh = plane
 
 
