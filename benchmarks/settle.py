@@ -4,8 +4,8 @@ The case of benchmarks/settle/ (a copy of the shared peer case): 18,252 spheres 
 from ``settle.data`` fall under gravity into a box of planes (E = 1e7 Pa, the material
 values of ``settle.in``, dt = 5e-5 s), settle for ``nsettle`` steps; then ``nsteps`` steps
 of the settled bed are timed. Reported: particle-steps per second of both codes on 1 and
-2 cores (median of ``--repeats`` timed runs), their ratio, and the physics of both settled
-beds (contacts, mean overlap, kinetic energy).
+2 cores (median of ``--repeats`` timed runs, the two codes' runs interleaved), their ratio,
+and the physics of both settled beds (contacts, mean overlap, kinetic energy).
 
     python benchmarks/settle.py [--threads 1 2] [--repeats 3] [--no-liggghts]
 """
@@ -65,19 +65,26 @@ def bed_physics(sim) -> dict:
             "kinetic_energy": sim.kinetic_energy}
 
 
-def run_drumopt(threads: int, nsettle: int, nsteps: int, repeats: int) -> dict:
+def settle_drumopt(threads: int, nsettle: int):
+    """The settle case in drumopt on ``threads`` threads, after ``nsettle`` steps, and the
+    time (s) those took."""
     import numba
 
     numba.set_num_threads(threads)
     sim = build_simulation()
     t0 = time.perf_counter()
     sim.run(steps=nsettle)
-    settle_s = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        sim.run(steps=nsteps)
-        times.append(time.perf_counter() - t0)
+    return sim, time.perf_counter() - t0
+
+
+def time_drumopt(sim, nsteps: int) -> float:
+    """Seconds for the next ``nsteps`` steps of the settled bed."""
+    t0 = time.perf_counter()
+    sim.run(steps=nsteps)
+    return time.perf_counter() - t0
+
+
+def summarise_drumopt(sim, threads: int, times: list[float], settle_s: float, nsteps: int) -> dict:
     med = statistics.median(times)
     out = {"threads": threads, "loop_times_s": times, "loop_time_s": med, "settle_time_s": settle_s,
            "particle_steps_per_s": sim.n_particles * nsteps / med, "n_particles": sim.n_particles}
@@ -85,19 +92,37 @@ def run_drumopt(threads: int, nsettle: int, nsteps: int, repeats: int) -> dict:
     return out
 
 
-def run_peer(np_: int, nsettle: int, nsteps: int, repeats: int) -> dict | None:
-    from liggghts import bed_contact_stats, liggghts_available, run_liggghts_settle, run_liggghts_settle_bed
+def summarise_peer(np_: int, runs: list[dict], pos, rad, nsteps: int) -> dict:
+    from liggghts import bed_contact_stats
 
-    if not liggghts_available():
-        return None
-    runs = [run_liggghts_settle(np_, nsettle, nsteps) for _ in range(max(repeats - 1, 0))]
-    res, pos, rad = run_liggghts_settle_bed(np_, nsettle, nsteps)
-    runs.append(res)
+    res = runs[-1]
     med = statistics.median(r["loop_time_s"] for r in runs)
     stats = bed_contact_stats(pos, rad)
     return {"np": np_, "loop_times_s": [r["loop_time_s"] for r in runs], "loop_time_s": med,
             "particle_steps_per_s": res["n_particles"] * nsteps / med, "n_contacts": res["n_contacts"],
             "mean_overlap_m": stats["mean_overlap_m"], "kinetic_energy": res["kinetic_energy"]}
+
+
+def run_pair(n: int, nsettle: int, nsteps: int, repeats: int, peer: bool) -> tuple[dict, dict | None]:
+    """drumopt and LIGGGHTS on ``n`` cores, their timed runs interleaved (drumopt, LIGGGHTS,
+    drumopt, …) so that a slow spell of a shared host weighs on both alike."""
+    from liggghts import liggghts_available, run_liggghts_settle, run_liggghts_settle_bed
+
+    peer = peer and liggghts_available()
+    sim, settle_s = settle_drumopt(n, nsettle)
+    times, runs, bed = [], [], None
+    for r in range(repeats):
+        times.append(time_drumopt(sim, nsteps))
+        if peer:
+            if r < repeats - 1:
+                runs.append(run_liggghts_settle(n, nsettle, nsteps))
+            else:  # the last run also dumps its bed for the physics check
+                res, pos, rad = run_liggghts_settle_bed(n, nsettle, nsteps)
+                runs.append(res)
+                bed = (pos, rad)
+    ours = summarise_drumopt(sim, n, times, settle_s, nsteps)
+    theirs = summarise_peer(n, runs, *bed, nsteps) if peer else None
+    return ours, theirs
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,8 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     warm = build_simulation()
     warm.run(steps=2)
     for n in a.threads:
-        ours = run_drumopt(n, a.nsettle, a.nsteps, a.repeats)
-        peer = None if a.no_liggghts else run_peer(n, a.nsettle, a.nsteps, a.repeats)
+        ours, peer = run_pair(n, a.nsettle, a.nsteps, a.repeats, not a.no_liggghts)
         row = {"cores": n, "drumopt": ours, "liggghts": peer}
         if peer:
             row["ratio"] = ours["particle_steps_per_s"] / peer["particle_steps_per_s"]
