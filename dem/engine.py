@@ -39,7 +39,7 @@ STATUS_NAN = 1
 STATUS_UNSTABLE = 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _start_step(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, pos0):
     """First half of a velocity-Verlet step for particle i: v += ½dt F/m, ω += ½dt T/I from the
     stored force and torque, then x += dt v. Returns the displacement² since the list build
