@@ -122,8 +122,7 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
             if d2 >= rs * rs and not bonded:
                 if touch[q]:
                     touch[q] = 0
-                    for k in range(HISTORY_SIZE):
-                        hist[q, k] = 0.0
+                    _clear_row(hist, q)
                     _clear_row(pj, slot[q])
                 continue
             touch[q] = 1

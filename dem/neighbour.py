@@ -194,6 +194,22 @@ def _sort_segment(a, lo, hi):
         a[q + 1] = v
 
 
+@njit(cache=True, inline="always")
+def _add_if_near(xi, yi, zi, ri, j, pos, radius, skin, buf, base, room, c):
+    """Count j as the c-th neighbour of the sphere at (xi, yi, zi) of radius ri when it lies
+    within ri + r_j + skin (m), storing it in ``buf[base + c]`` while there is room; returns
+    the new count. Inlined: a call would pass the arrays by value once per candidate."""
+    dx = xi - pos[j, 0]
+    dy = yi - pos[j, 1]
+    dz = zi - pos[j, 2]
+    cut = ri + radius[j] + skin
+    if dx * dx + dy * dy + dz * dz < cut * cut:
+        if c < room:
+            buf[base + c] = j
+        c += 1
+    return c
+
+
 @njit(cache=True, parallel=True)
 def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members, member_key, fz_lo, fz_h, fz_dims,
           fz_start, fz_members, cap_ptr, buf, counts, nlow):
@@ -222,14 +238,7 @@ def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members,
                         # a bucket holds every cell that hashes to it: members of this cell only
                         if member_key[m] != key or (ci >= 0 and clump[j] == ci):
                             continue
-                        dx = xi - pos[j, 0]
-                        dy = yi - pos[j, 1]
-                        dz = zi - pos[j, 2]
-                        cut = ri + radius[j] + skin
-                        if dx * dx + dy * dy + dz * dz < cut * cut:
-                            if c < room:
-                                buf[base + c] = j
-                            c += 1
+                        c = _add_if_near(xi, yi, zi, ri, j, pos, radius, skin, buf, base, room, c)
         fx = _grid_coord(xi, fz_lo[0], fz_h, fz_dims[0])
         fy = _grid_coord(yi, fz_lo[1], fz_h, fz_dims[1])
         fz = _grid_coord(zi, fz_lo[2], fz_h, fz_dims[2])
@@ -243,16 +252,10 @@ def _scan(pos, radius, clump, skin, active, dims, cell_of, mask, start, members,
                     continue
                 for m in range(fz_start[b + za], fz_start[b + zb]):
                     j = fz_members[m]
-                    dx = xi - pos[j, 0]
-                    dy = yi - pos[j, 1]
-                    dz = zi - pos[j, 2]
-                    cut = ri + radius[j] + skin
-                    if dx * dx + dy * dy + dz * dz < cut * cut:
-                        if c < room:
-                            buf[base + c] = j
-                        c += 1
-                        if j < i:
-                            low += 1
+                    c_was = c
+                    c = _add_if_near(xi, yi, zi, ri, j, pos, radius, skin, buf, base, room, c)
+                    if c > c_was and j < i:
+                        low += 1
         # sort the row by j so the list does not depend on cell traversal order
         if c <= room:
             _sort_segment(buf, base, base + c)
