@@ -191,29 +191,29 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy
                   old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, acc):
     """One wall contact of particle i: carry its history, compute the force, add it.
 
-    ``acc = (nnew, used, fx, fy, fz, tx, ty, tz, omax)``: slots used so far (rows i*K + k), the
+    ``acc = (nnew, used, fx, fy, fz, tx, ty, tz, omax)``: slots used so far (rows k*N + i), the
     bit mask of old slots taken over, force (N), torque (N m), largest overlap/radius; returns
     the updated tuple.
     """
     nnew, used = acc[0], acc[1]
     if nnew >= MAX_WALL_CONTACTS:
         return acc
-    base = i * MAX_WALL_CONTACTS
+    n = old_count.shape[0]  # slot k of particle i is row k*n + i (slot-major: see WallSlots)
     # carry the history of the old contact with this wall object whose normal is closest
     best = -1
     best_dot = 0.5
     for k in range(old_count[i]):
-        r = base + k
+        r = k * n + i
         if old_obj[r] == obj and not (used >> k) & 1:
             dot = old_normal[r, 0] * nx + old_normal[r, 1] * ny + old_normal[r, 2] * nz
             if dot > best_dot:
                 best_dot = dot
                 best = k
-    h = base + nnew
+    h = nnew * n + i
     if best >= 0:
         used |= 1 << best
         for k in range(HISTORY_SIZE):
-            new_hist[h, k] = old_hist[base + best, k]
+            new_hist[h, k] = old_hist[best * n + i, k]
     else:
         for k in range(HISTORY_SIZE):
             new_hist[h, k] = 0.0

@@ -245,8 +245,13 @@ class Simulation:
         return np.arange(c0, c0 + n)
 
     def _grow_slots(self, s, n):
-        e = empty_wall_slots(n, engine.MAX_WALL_CONTACTS)
-        return type(s)(*(np.concatenate([a, b]) for a, b in zip(s, e)))
+        """Wall slots ``s`` with room for ``n`` more particles (slot-major rows: each slot's
+        block grows)."""
+        k = engine.MAX_WALL_CONTACTS
+        e = empty_wall_slots(n, k)
+        obj, normal, hist = (np.concatenate([a.reshape(k, -1, *a.shape[1:]), b.reshape(k, -1, *b.shape[1:])], axis=1)
+                             .reshape(-1, *a.shape[1:]) for a, b in zip(s[:3], e[:3]))
+        return type(s)(obj, normal, hist, np.concatenate([s.count, e.count]))
 
     def add_bonds(self, ids=None, *, normal_strength: float, shear_strength: float, gap: float | None = None,
                   radius_multiplier: float = 1.0, normal_stiffness: float | None = None,

@@ -69,8 +69,9 @@ bond radius m, kn and ks N/m³, σc and τc Pa, damping ratio; ``state`` (B, 8) 
 moments; ``broken`` (B) uint8 (0 intact; see :mod:`dem.bonds`)."""
 
 WallSlots = namedtuple("WallSlots", ["obj", "normal", "hist", "count"])
-WallSlots.__doc__ = """Per-particle wall contacts, K slots per particle stored in rows i*K + k:
-wall object id, world normal, 6-double history; ``count`` (N) slots in use."""
+WallSlots.__doc__ = """Per-particle wall contacts, K slots per particle: slot k of particle i in row
+k*N + i (slot-major, so the first contacts of neighbouring particles lie side by side in
+memory): wall object id, world normal, 6-double history; ``count`` (N) slots in use."""
 
 WallArrays = namedtuple(
     "WallArrays",

@@ -114,6 +114,24 @@ def test_run_in_pieces_equals_one_run_bit_for_bit(split):
         assert a.n_contacts > 0 and np.any(a.positions[:, 2] < a.radii)
 
 
+def test_adding_spheres_mid_run_keeps_the_wall_contact_histories():
+    """Spheres added after a run leave the others' wall contacts (history included) as they
+    were: a bed that gets a far-away sphere steps on exactly like one that only had its
+    forces re-evaluated (the wall slots are re-laid out for the larger particle count)."""
+    a, b = _bed(), _bed()
+    for s in (a, b):
+        s.run(3000)
+    n = a.n_particles
+    assert np.count_nonzero(a.wall_contacts()) > 10  # the bed rests on the floor and walls
+    a.add_spheres([(0.03, 0.03, 0.055)], 0.0035, material="soft")
+    b.set_interaction("soft", "soft", Interaction(0.5, 0.5, 0.1))  # same values: forces re-evaluated
+    for s in (a, b):
+        s.run(200)
+    for k in _ARRAYS:
+        np.testing.assert_array_equal(getattr(a, k)[:n], getattr(b, k), err_msg=k)
+    np.testing.assert_array_equal(a.wall_contacts()[:n], b.wall_contacts())
+
+
 def test_same_seed_same_numbers():
     """Two fresh simulations of the same random bed (positions from ``sim.rng``) agree bit
     for bit; another seed gives another bed."""
