@@ -5,7 +5,8 @@ from ``settle.data`` fall under gravity into a box of planes (E = 1e7 Pa, the ma
 values of ``settle.in``, dt = 5e-5 s), settle for ``nsettle`` steps; then ``nsteps`` steps
 of the settled bed are timed. Reported: particle-steps per second of both codes on 1 and
 2 cores (median of ``--repeats`` timed runs, the two codes' runs interleaved), their ratio,
-and the physics of both settled beds (contacts, mean overlap, kinetic energy).
+and the physics of both settled beds after ``nsettle`` + ``nsteps`` steps (contacts, mean
+overlap, kinetic energy).
 
     python benchmarks/settle.py [--threads 1 2] [--repeats 3] [--no-liggghts]
 """
@@ -84,11 +85,11 @@ def time_drumopt(sim, nsteps: int) -> float:
     return time.perf_counter() - t0
 
 
-def summarise_drumopt(sim, threads: int, times: list[float], settle_s: float, nsteps: int) -> dict:
+def summarise_drumopt(sim, threads: int, times: list[float], settle_s: float, nsteps: int, physics: dict) -> dict:
     med = statistics.median(times)
     out = {"threads": threads, "loop_times_s": times, "loop_time_s": med, "settle_time_s": settle_s,
            "particle_steps_per_s": sim.n_particles * nsteps / med, "n_particles": sim.n_particles}
-    out.update(bed_physics(sim))
+    out.update(physics)
     return out
 
 
@@ -110,9 +111,11 @@ def run_pair(n: int, nsettle: int, nsteps: int, repeats: int, peer: bool) -> tup
 
     peer = peer and liggghts_available()
     sim, settle_s = settle_drumopt(n, nsettle)
-    times, runs, bed = [], [], None
+    times, runs, bed, physics = [], [], None, None
     for r in range(repeats):
         times.append(time_drumopt(sim, nsteps))
+        if r == 0:  # the bed after nsettle + nsteps steps, as in each LIGGGHTS run
+            physics = bed_physics(sim)
         if peer:
             if r < repeats - 1:
                 runs.append(run_liggghts_settle(n, nsettle, nsteps))
@@ -120,7 +123,7 @@ def run_pair(n: int, nsettle: int, nsteps: int, repeats: int, peer: bool) -> tup
                 res, pos, rad = run_liggghts_settle_bed(n, nsettle, nsteps)
                 runs.append(res)
                 bed = (pos, rad)
-    ours = summarise_drumopt(sim, n, times, settle_s, nsteps)
+    ours = summarise_drumopt(sim, n, times, settle_s, nsteps, physics)
     theirs = summarise_peer(n, runs, *bed, nsteps) if peer else None
     return ours, theirs
 
