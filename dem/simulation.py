@@ -249,9 +249,13 @@ class Simulation:
         block grows)."""
         k = engine.MAX_WALL_CONTACTS
         e = empty_wall_slots(n, k)
-        obj, normal, hist = (np.concatenate([a.reshape(k, -1, *a.shape[1:]), b.reshape(k, -1, *b.shape[1:])], axis=1)
-                             .reshape(-1, *a.shape[1:]) for a, b in zip(s[:3], e[:3]))
-        return type(s)(obj, normal, hist, np.concatenate([s.count, e.count]))
+
+        def grow(a, b):  # row k*N + i of a becomes row k*(N + n) + i
+            rest = a.shape[1:]
+            return np.concatenate([a.reshape(k, -1, *rest), b.reshape(k, -1, *rest)], axis=1).reshape(-1, *rest)
+
+        return type(s)(grow(s.obj, e.obj), grow(s.normal, e.normal), grow(s.hist, e.hist),
+                       np.concatenate([s.count, e.count]))
 
     def add_bonds(self, ids=None, *, normal_strength: float, shear_strength: float, gap: float | None = None,
                   radius_multiplier: float = 1.0, normal_stiffness: float | None = None,
