@@ -147,7 +147,7 @@ def find_bond_pairs(pos: np.ndarray, radius: np.ndarray, gap: float,
     z = np.zeros(0, np.int64)
     act = active_set(pos, radius, np.zeros(n, np.uint8), np.zeros(n + 1, np.int64), z, np.zeros(0, np.uint8),
                      float(gap), max_cells)
-    row_ids, row_ptr, cols, _, _ = build_pairs(pos, radius, clump, float(gap), max_cells, act)
+    row_ids, row_ptr, cols = build_pairs(pos, radius, clump, float(gap), max_cells, act)
     rows = np.repeat(row_ids, np.diff(row_ptr))
     return rows.astype(np.int64), cols.astype(np.int64)
 

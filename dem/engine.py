@@ -4,8 +4,10 @@ Plain numba functions over structure-of-arrays data (see :mod:`dem.state`). One 
 
 1. half kick + drift of every free particle (velocity Verlet, as LIGGGHTS ``nve/sphere``);
 2. rebuild the half Verlet list when a particle has moved more than half the skin;
-3. pair forces, one pair at a time, into per-pair buffers (deterministic, no atomics);
-4. per particle: gather pair forces, wall contacts, gravity; second half kick;
+3. pair forces: fixed blocks of rows swept in parallel, each pair's two sides summed into the
+   per-particle sums of its block (a pair that crosses into a later block leaves its j side
+   in a small buffer); deterministic and independent of the thread count, no atomics;
+4. per particle: pair sums + the crossing pairs' j sides, wall contacts, gravity; second half kick;
 5. only when there are clumps: :func:`dem.rigid.clump_update` reduces the member forces into
    their clumps, integrates the clumps and places the members (which steps 1 and 4 moved as
    if free; that work is overwritten, keeping the sphere kernels free of clump branches).
@@ -27,7 +29,7 @@ from numba import njit, prange
 from .bonds import bond_force, map_bonds
 from .state import PairList
 from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
-from .neighbour import build_pairs, transfer_history
+from .neighbour import block_layout, build_pairs, transfer_history
 from .rigid import clump_update
 from .walls.kernels import body_transforms, closest_point_triangle, rotate, to_body
 
@@ -81,107 +83,135 @@ def _clear_row(a, r):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def pair_forces(p, pl, bonds, table, rolling_model, dt, isum):
+def pair_forces(p, pl, bonds, table, rolling_model, dt, fsum, record):
     """Hertz–Mindlin forces, or parallel-bond forces for intactly bonded pairs, of every listed pair.
 
-    Loops over the list's rows (``pl.rows``: the free particles and the frozen ones with a pair).
-    The *i* side (the row owner) is summed straight into ``isum[i]`` (force, torque, largest
-    relative overlap — every pair is some particle's i side, so the largest of these covers all
-    pairs); the *j* side goes to the per-pair buffer ``pl.pj`` (force on i, so −that on j, and
-    torque on j), gathered by :func:`particle_forces`. A bond that fails in this step leaves
-    its pair to the contact law from this step on.
+    Sweeps the blocks of the list (:func:`dem.neighbour.block_layout`) in parallel, each in row
+    order (``pl.rows``: the free particles and the frozen ones with a pair). ``fsum`` (N, 7)
+    receives every particle's force (N) and torque (N m) from its pairs, and in column 6 the
+    largest relative overlap of its own row (every pair is some particle's i side, so the
+    largest of these covers all pairs): a block first zeroes the rows of the ids it owns, then
+    adds each pair's i side to ``fsum[i]`` and its j side to ``fsum[j]`` — no other block writes
+    there, since j > i — unless the pair crosses into a later block; then the j side goes to
+    the buffer ``pl.pj`` (force on i, so −that on j, and torque on j), gathered by
+    :func:`particle_forces`. The numbers depend on the blocks, which depend on the free
+    particles only, not on the thread count. With ``record`` each touching pair's force on i is
+    also stored in ``pl.fpair`` (for :meth:`dem.Simulation.contacts`). A bond that fails in
+    this step leaves its pair to the contact law from this step on.
     """
     # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
     # made through namedtuple fields inside prange, and views/field reads in the loop body
     # would cost atomic reference counts shared by all threads.
     pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
-    rows, row_ptr, cols = pl.rows, pl.row_ptr, pl.cols
-    hist, touch, pj, pair_bond, slot = pl.hist, pl.touch, pl.pj, pl.bond, pl.slot
+    rows, row_ptr, cols, block, bhi = pl.rows, pl.row_ptr, pl.cols, pl.block, pl.bhi
+    hist, touch, pj, pair_bond, slot, fpair = pl.hist, pl.touch, pl.pj, pl.bond, pl.slot, pl.fpair
     bparams, bstate, broken = bonds.params, bonds.state, bonds.broken
     has_bonds = broken.shape[0] > 0
-    for r in prange(rows.shape[0]):
-        i = rows[r]
-        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
-        ri = radius[i]
-        sfx = 0.0
-        sfy = 0.0
-        sfz = 0.0
-        stx = 0.0
-        sty = 0.0
-        stz = 0.0
-        somax = 0.0
-        for q in range(row_ptr[r], row_ptr[r + 1]):
-            j = cols[q]
-            dx = xi - pos[j, 0]
-            dy = yi - pos[j, 1]
-            dz = zi - pos[j, 2]
-            rs = ri + radius[j]
-            d2 = dx * dx + dy * dy + dz * dz
-            b = pair_bond[q] if has_bonds else -1
-            bonded = b >= 0 and broken[b] == 0
-            if d2 >= rs * rs and not bonded:
-                if touch[q]:
-                    touch[q] = 0
-                    _clear_row(hist, q)
-                    _clear_row(pj, slot[q])
-                continue
-            touch[q] = 1
-            d = math.sqrt(d2)
-            nx, ny, nz = dx / d, dy / d, dz / d
-            delta = rs - d
-            ai = ri - 0.5 * delta
-            aj = radius[j] - 0.5 * delta
-            # velocity of i relative to j at the contact point
-            cx = ai * omega[i, 0] + aj * omega[j, 0]
-            cy = ai * omega[i, 1] + aj * omega[j, 1]
-            cz = ai * omega[i, 2] + aj * omega[j, 2]
-            vx = vel[i, 0] - vel[j, 0] - (cy * nz - cz * ny)
-            vy = vel[i, 1] - vel[j, 1] - (cz * nx - cx * nz)
-            vz = vel[i, 2] - vel[j, 2] - (cx * ny - cy * nx)
-            m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
-            wx = omega[i, 0] - omega[j, 0]
-            wy = omega[i, 1] - omega[j, 1]
-            wz = omega[i, 2] - omega[j, 2]
-            if bonded:
-                ok, fx, fy, fz, ftx, fty, ftz, mx, my, mz = bond_force(
-                    b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, bparams, bstate, broken)
-                if not ok and delta <= 0.0:  # broke, and the two do not touch
-                    touch[q] = 0
-                    _clear_row(pj, slot[q])
+    n = fsum.shape[0]
+    nb = block.shape[0] - 1
+    for blk in prange(nb):
+        lo = bhi[blk - 1] if blk > 0 else 0
+        hi = bhi[blk] if blk < nb - 1 else n
+        for k in range(lo, hi):
+            for c in range(7):
+                fsum[k, c] = 0.0
+        for r in range(block[blk], block[blk + 1]):
+            i = rows[r]
+            xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+            ri = radius[i]
+            sfx = 0.0
+            sfy = 0.0
+            sfz = 0.0
+            stx = 0.0
+            sty = 0.0
+            stz = 0.0
+            somax = 0.0
+            for q in range(row_ptr[r], row_ptr[r + 1]):
+                j = cols[q]
+                dx = xi - pos[j, 0]
+                dy = yi - pos[j, 1]
+                dz = zi - pos[j, 2]
+                rs = ri + radius[j]
+                d2 = dx * dx + dy * dy + dz * dz
+                b = pair_bond[q] if has_bonds else -1
+                bonded = b >= 0 and broken[b] == 0
+                if d2 >= rs * rs and not bonded:
+                    if touch[q]:
+                        touch[q] = 0
+                        _clear_row(hist, q)
+                        if j >= hi:
+                            _clear_row(pj, slot[q])
                     continue
-                bonded = ok
-            if not bonded:
-                ti = mtype[i]
-                tj = mtype[j]
-                fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
-                    delta, nx, ny, nz, vx, vy, vz, wx, wy, wz,
-                    ri * radius[j] / rs, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR],
-                    table[ti, tj, P_BETA], table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
-            sq = slot[q]
-            pj[sq, 0] = fx
-            pj[sq, 1] = fy
-            pj[sq, 2] = fz
-            # torque of the tangential force about each centre: −a (n × Ft)
-            qx = ny * ftz - nz * fty
-            qy = nz * ftx - nx * ftz
-            qz = nx * fty - ny * ftx
-            sfx += fx
-            sfy += fy
-            sfz += fz
-            stx += -ai * qx + mx
-            sty += -ai * qy + my
-            stz += -ai * qz + mz
-            pj[sq, 3] = -aj * qx - mx
-            pj[sq, 4] = -aj * qy - my
-            pj[sq, 5] = -aj * qz - mz
-            somax = max(somax, delta / min(ri, radius[j]))
-        isum[i, 0] = sfx
-        isum[i, 1] = sfy
-        isum[i, 2] = sfz
-        isum[i, 3] = stx
-        isum[i, 4] = sty
-        isum[i, 5] = stz
-        isum[i, 6] = somax
+                touch[q] = 1
+                d = math.sqrt(d2)
+                nx, ny, nz = dx / d, dy / d, dz / d
+                delta = rs - d
+                ai = ri - 0.5 * delta
+                aj = radius[j] - 0.5 * delta
+                # velocity of i relative to j at the contact point
+                cx = ai * omega[i, 0] + aj * omega[j, 0]
+                cy = ai * omega[i, 1] + aj * omega[j, 1]
+                cz = ai * omega[i, 2] + aj * omega[j, 2]
+                vx = vel[i, 0] - vel[j, 0] - (cy * nz - cz * ny)
+                vy = vel[i, 1] - vel[j, 1] - (cz * nx - cx * nz)
+                vz = vel[i, 2] - vel[j, 2] - (cx * ny - cy * nx)
+                m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
+                wx = omega[i, 0] - omega[j, 0]
+                wy = omega[i, 1] - omega[j, 1]
+                wz = omega[i, 2] - omega[j, 2]
+                if bonded:
+                    ok, fx, fy, fz, ftx, fty, ftz, mx, my, mz = bond_force(
+                        b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, bparams, bstate, broken)
+                    if not ok and delta <= 0.0:  # broke, and the two do not touch
+                        touch[q] = 0
+                        if j >= hi:
+                            _clear_row(pj, slot[q])
+                        continue
+                    bonded = ok
+                if not bonded:
+                    ti = mtype[i]
+                    tj = mtype[j]
+                    fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
+                        delta, nx, ny, nz, vx, vy, vz, wx, wy, wz,
+                        ri * radius[j] / rs, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR],
+                        table[ti, tj, P_BETA], table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
+                if record:
+                    fpair[q, 0] = fx
+                    fpair[q, 1] = fy
+                    fpair[q, 2] = fz
+                # torque of the tangential force about each centre: −a (n × Ft)
+                qx = ny * ftz - nz * fty
+                qy = nz * ftx - nx * ftz
+                qz = nx * fty - ny * ftx
+                sfx += fx
+                sfy += fy
+                sfz += fz
+                stx += -ai * qx + mx
+                sty += -ai * qy + my
+                stz += -ai * qz + mz
+                if j < hi:
+                    fsum[j, 0] -= fx
+                    fsum[j, 1] -= fy
+                    fsum[j, 2] -= fz
+                    fsum[j, 3] += -aj * qx - mx
+                    fsum[j, 4] += -aj * qy - my
+                    fsum[j, 5] += -aj * qz - mz
+                else:
+                    sq = slot[q]
+                    pj[sq, 0] = fx
+                    pj[sq, 1] = fy
+                    pj[sq, 2] = fz
+                    pj[sq, 3] = -aj * qx - mx
+                    pj[sq, 4] = -aj * qy - my
+                    pj[sq, 5] = -aj * qz - mz
+                somax = max(somax, delta / min(ri, radius[j]))
+            fsum[i, 0] += sfx
+            fsum[i, 1] += sfy
+            fsum[i, 2] += sfz
+            fsum[i, 3] += stx
+            fsum[i, 4] += sty
+            fsum[i, 5] += stz
+            fsum[i, 6] = somax
     return 0
 
 
@@ -269,9 +299,10 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2,
-                    isum, limits, scratch):
-    """For each free particle (``active``): gather pair forces, add wall contacts and gravity;
-    second half kick when ``kick``. Frozen particles are not visited (their wall-contact count
+                    fsum, limits, scratch):
+    """For each free particle (``active``): its pair sums ``fsum[i]`` (see :func:`pair_forces`)
+    plus the j sides of its crossing pairs, wall contacts and gravity; second half kick when
+    ``kick``. Frozen particles are not visited (their wall-contact count
     and danger are zeroed when they are frozen, see :meth:`dem.Simulation.freeze`).
 
     ``ovl[i]`` receives the particle's *danger*: the largest of its overlap/radius over
@@ -324,13 +355,13 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
     for k_act in prange(active.shape[0]):
         i = active[k_act]
         m = mass[i]
-        fx = m * gx + isum[i, 0]
-        fy = m * gy + isum[i, 1]
-        fz = m * gz + isum[i, 2]
-        tx = isum[i, 3]
-        ty = isum[i, 4]
-        tz = isum[i, 5]
-        omax = isum[i, 6]
+        fx = m * gx + fsum[i, 0]
+        fy = m * gy + fsum[i, 1]
+        fz = m * gz + fsum[i, 2]
+        tx = fsum[i, 3]
+        ty = fsum[i, 4]
+        tz = fsum[i, 5]
+        omax = fsum[i, 6]
         for r in range(trow_ptr[k_act], trow_ptr[k_act + 1]):  # rows of pj in sequence (zero when apart)
             fx -= pj[r, 0]
             fy -= pj[r, 1]
@@ -516,8 +547,13 @@ def _rebuild(p, pl, bonds, act, skin, max_cells):
     (:class:`dem.state.ActiveSet`, which must match ``p.frozen``), carrying contact history and
     mapping bonds; returns it and the number of bonds lost to separation (see :func:`map_bonds`).
     Costs O(free particles + their pairs), not O(N)."""
-    rows, row_ptr, cols, trow_ptr, slot = build_pairs(p.pos, p.radius, p.clump, skin, max_cells, act)
+    rows, row_ptr, cols = build_pairs(p.pos, p.radius, p.clump, skin, max_cells, act)
+    block, bhi, trow_ptr, slot = block_layout(rows, row_ptr, cols, act.active, act.act_index, p.pos.shape[0])
     npairs = cols.shape[0]
+    ncross = 0
+    for q in range(npairs):
+        if slot[q] >= 0:
+            ncross += 1
     hist = np.empty((npairs, HISTORY_SIZE))
     transfer_history(pl.rows, pl.row_ptr, pl.cols, pl.hist, rows, row_ptr, cols, hist)
     touch = np.zeros(npairs, np.uint8)
@@ -532,7 +568,8 @@ def _rebuild(p, pl, bonds, act, skin, max_cells):
         i = active[k]
         for d in range(3):
             pos0[i, d] = pos[i, d]
-    return PairList(rows, row_ptr, cols, trow_ptr, slot, hist, touch, np.zeros((npairs, 6)), pair_bond), lost
+    return PairList(rows, row_ptr, cols, block, bhi, trow_ptr, slot, hist, touch, np.zeros((ncross, 6)), pair_bond,
+                    np.zeros((npairs, 3))), lost
 
 
 @njit(cache=True)
@@ -550,7 +587,7 @@ def _max_at(a, idx):
 
 @njit(cache=True)
 def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
-            limits, need_forces, ovl, disp2, isum, scratch):
+            limits, need_forces, ovl, disp2, fsum, scratch):
     """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
     Returns ``(status, steps_done, t, pl, wa, wb, rebuilds)``: ``status`` is STATUS_OK, STATUS_NAN or
@@ -561,7 +598,7 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
     (:class:`dem.state.ActiveSet`) that ``pl`` was built with: only its free particles are
     integrated and get forces, so a step costs O(free particles). On return all
     particles are at a full step (positions, velocities and forces consistent). ``disp2`` (N),
-    ``isum`` (N, 7) and ``scratch`` (N·MAX_MESH_CANDIDATES, 8, or (1, 8) without meshes) are
+    ``fsum`` (N, 7) and ``scratch`` (N·MAX_MESH_CANDIDATES, 8, or (1, 8) without meshes) are
     work buffers, kept by the caller so a short call allocates nothing.
     """
     t = t0
@@ -571,9 +608,9 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
     if need_forces:
         # forces at the current state without advancing it: a zero step leaves the incremental
         # springs (tangential, rolling, bonds) where they are
-        pair_forces(p, pl, bonds, table, rolling_model, 0.0, isum)
+        pair_forces(p, pl, bonds, table, rolling_model, 0.0, fsum, True)
         particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2,
-                        isum, limits, scratch)
+                        fsum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
             clump_update(c, p, gravity, dt, True, False, False, disp2)
@@ -593,10 +630,10 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
                 break
             pl, lost = _rebuild(p, pl, bonds, act, skin, max_cells)
             rebuilds += 1
-        pair_forces(p, pl, bonds, table, rolling_model, dt, isum)
         more = s + 1 < nsteps
+        pair_forces(p, pl, bonds, table, rolling_model, dt, fsum, not more)
         dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, dt, t, True, more,
-                                         ovl, disp2, isum, limits, scratch)
+                                         ovl, disp2, fsum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
             clump_update(c, p, gravity, dt, True, True, more, disp2)

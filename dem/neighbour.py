@@ -1,9 +1,10 @@
 """Linked-cell neighbour search producing a half Verlet list in CSR form.
 
 ``build_pairs`` returns the particles *j > i* closer than ``r_i + r_j + skin`` for every
-row *i* (:class:`dem.state.PairList`): ``rows`` (R), ``row_ptr`` (R+1), ``cols`` (P), and the
-transposed incidence of the free particles (pairs in which one is the *j* side)
-``trow_ptr``/``slot``. Pairs whose two particles are both frozen are dropped, and so are
+row *i* (:class:`dem.state.PairList`): ``rows`` (R), ``row_ptr`` (R+1), ``cols`` (P);
+:func:`block_layout` cuts the rows into the blocks that the pair kernel sweeps in parallel
+and lays out the buffer of the few pairs that cross from one block into the next
+(``trow_ptr``/``slot``). Pairs whose two particles are both frozen are dropped, and so are
 pairs of members of one clump (``clump`` id ≥ 0 equal; −1 marks a free sphere). Contact
 history is carried from the previous list by :func:`transfer_history`.
 
@@ -327,7 +328,8 @@ def active_set(pos, radius, frozen, bond_ptr, bond_j, broken, skin, max_cells):
 @njit(cache=True)
 def build_pairs(pos, radius, clump, skin, max_cells, act):
     """Half neighbour list of all pairs within r_i + r_j + skin (m) with a free particle:
-    ``(rows, row_ptr, cols, trow_ptr, slot)`` (see :class:`dem.state.PairList`)."""
+    ``(rows, row_ptr, cols)`` (see :class:`dem.state.PairList`; :func:`block_layout` adds the
+    blocks the step sweeps)."""
     n = pos.shape[0]
     active, act_index = act.active, act.act_index
     fz_lo, fz_h, fz_dims, fz_start, fz_members = act.grid_lo, act.grid_h, act.grid_dims, act.cell_start, act.cell_members
@@ -422,29 +424,87 @@ def build_pairs(pos, radius, clump, skin, max_cells, act):
             for t in range(c):
                 cols[q + t] = keys[e + t] - i * n
             e += c
-    # transposed incidence: for each free particle, the pair indices where it is the j side
+    return rows, row_ptr, cols
+
+
+BLOCK_PARTICLES = 2048  # free particles per block of the pair sweep, at least (see n_blocks)
+MAX_BLOCKS = 64
+MIN_PARALLEL_FREE = 2000  # free particles from which a step runs on several threads (Simulation)
+
+
+@njit(cache=True)
+def n_blocks(n_free):
+    """Number of blocks the pair kernel sweeps in parallel for ``n_free`` free particles: the
+    largest power of two with at least BLOCK_PARTICLES free particles per block, at most
+    MAX_BLOCKS, and at least 2 from MIN_PARALLEL_FREE on (so every system that runs on several
+    threads has blocks for two). It depends on the free particles only, never on the thread
+    count, so the forces do not either. (16 blocks of ~1,100 on the 18,252-sphere settle bed
+    measured 2–3 % slower than 8 of ~2,300: more pairs cross.)"""
+    nb = 1
+    while 2 * nb <= MAX_BLOCKS and 2 * nb * BLOCK_PARTICLES <= n_free:
+        nb *= 2
+    if nb == 1 and n_free >= MIN_PARALLEL_FREE:
+        nb = 2
+    return nb
+
+
+@njit(cache=True)
+def block_layout(rows, row_ptr, cols, active, act_index, n):
+    """Cut the rows of a half list into :func:`n_blocks` blocks of consecutive particle ids
+    with equal numbers of free particles, and lay out the buffer of the *crossing* pairs.
+
+    Block b owns the particle ids ``[bhi[b−1], bhi[b])`` (``bhi[−1]`` = 0, ``bhi[B−1]`` = n)
+    and the rows ``block[b]:block[b + 1]`` of those ids. The pair kernel sweeps the blocks in
+    parallel and sums the j side of a pair straight into j's force when j is in the same block
+    (no other block writes there: j > i); a pair whose j lies beyond the block crosses
+    (a few per cent of the pairs) and writes its j side to a buffer row ``slot[q]``, gathered
+    by the particle kernel: the rows of the k-th free particle are ``trow_ptr[k]:trow_ptr[k +
+    1]`` (in pair order), then those of the crossing pairs with a frozen j (never gathered).
+    ``slot[q]`` is −1 for a pair within its block. The boundaries are ids of free particles,
+    so they do not move when held particles come or go. Returns ``(block, bhi, trow_ptr,
+    slot)``."""
+    na = active.shape[0]
+    nr = rows.shape[0]
+    nb = n_blocks(na)
+    bhi = np.empty(nb, np.int64)
+    block = np.empty(nb + 1, np.int64)
+    block[0] = 0
+    r = 0
+    for b in range(nb - 1):
+        bhi[b] = active[(na * (b + 1)) // nb]
+        while r < nr and rows[r] < bhi[b]:
+            r += 1
+        block[b + 1] = r
+    bhi[nb - 1] = n
+    block[nb] = nr
+    slot = np.full(cols.shape[0], -1, np.int64)
     trow_ptr = np.zeros(na + 1, np.int64)
-    for q in range(cols.shape[0]):
-        k = act_index[cols[q]]
-        if k >= 0:
-            trow_ptr[k + 1] += 1
+    nfz = 0
+    for b in range(nb):
+        for q in range(row_ptr[block[b]], row_ptr[block[b + 1]]):
+            j = cols[q]
+            if j >= bhi[b]:
+                k = act_index[j]
+                if k >= 0:
+                    trow_ptr[k + 1] += 1
+                else:
+                    nfz += 1
     for k in range(na):
         trow_ptr[k + 1] += trow_ptr[k]
-    # each pair's row in the j-side buffer: grouped by free j (in pair order), then the pairs
-    # whose j is frozen (never gathered)
     fill = trow_ptr[:-1].copy()
-    slot = np.empty(cols.shape[0], np.int64)
     rest = trow_ptr[na]
-    for r in range(nr):
-        for q in range(row_ptr[r], row_ptr[r + 1]):
-            k = act_index[cols[q]]
-            if k >= 0:
-                slot[q] = fill[k]
-                fill[k] += 1
-            else:
-                slot[q] = rest
-                rest += 1
-    return rows, row_ptr, cols, trow_ptr, slot
+    for b in range(nb):
+        for q in range(row_ptr[block[b]], row_ptr[block[b + 1]]):
+            j = cols[q]
+            if j >= bhi[b]:
+                k = act_index[j]
+                if k >= 0:
+                    slot[q] = fill[k]
+                    fill[k] += 1
+                else:
+                    slot[q] = rest
+                    rest += 1
+    return block, bhi, trow_ptr, slot
 
 
 @njit(cache=True, parallel=True)

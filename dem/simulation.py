@@ -22,7 +22,7 @@ from .state import Bonds, ClumpArrays, ParticleArrays, empty_bonds, empty_clumps
 from .walls import Cylinder, Mesh, Motion, Plane, pack_walls, unit3, vec3
 
 
-SMALL_SYSTEM = 2000  # particles below which a run uses one thread
+SMALL_SYSTEM = neighbour.MIN_PARALLEL_FREE  # free particles below which a run uses one thread (2000)
 
 
 class SimulationError(RuntimeError):
@@ -691,7 +691,7 @@ class Simulation:
         d = np.linalg.norm(p.pos[i] - p.pos[j], axis=1)
         ovl = p.radius[i] + p.radius[j] - d
         keep = ovl > 0
-        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.pj[pl.slot[touch], :3][keep]}
+        return {"i": i[keep], "j": j[keep], "overlap": ovl[keep], "force": pl.fpair[touch][keep]}
 
     @property
     def n_contacts(self) -> int:
@@ -857,7 +857,7 @@ class Simulation:
 
     def _advance(self, k: int) -> None:
         a, b = self._slots
-        ovl, disp2, isum, scratch = self._work_buffers()
+        ovl, disp2, fsum, scratch = self._work_buffers()
         # a parallel region costs a few µs and far more when the cores are shared: small
         # systems (counted in free particles: the kernels skip the frozen ones) run on one
         # thread (same numbers: the kernels do not depend on threads)
@@ -868,7 +868,7 @@ class Simulation:
             status, done, t, pl, a, b, rebuilds = engine.advance(
                 k, self._p, self._pl, self._act, self._bonds, self._c, self._wall_arrays, a, b, self._table, self.gravity,
                 ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
-                self._limits, self._need_forces, ovl, disp2, isum, scratch)
+                self._limits, self._need_forces, ovl, disp2, fsum, scratch)
         finally:
             numba.set_num_threads(threads)
         self._pl = pl

@@ -34,20 +34,25 @@ clump's contiguous) and ``offset`` (M,3): member centres in the principal frame 
 
 PairList = namedtuple(
     "PairList",
-    ["rows", "row_ptr", "cols", "trow_ptr", "slot", "hist", "touch", "pj", "bond"],
+    ["rows", "row_ptr", "cols", "block", "bhi", "trow_ptr", "slot", "hist", "touch", "pj", "bond", "fpair"],
 )
-PairList.__doc__ = """Half Verlet list (CSR over the rows that need one) with per-pair history and the
-j-side buffer ``pj`` (P, 6): for each touching pair, the force on i (N; −that on j) and the
-torque on j (N m), in row ``slot[q]`` of pair q (zero while it does not touch); ``bond`` (P):
-index of the pair's intact bond or −1.
+PairList.__doc__ = """Half Verlet list (CSR over the rows that need one) with per-pair history, cut into
+blocks that the pair kernel sweeps in parallel (:func:`dem.neighbour.block_layout`).
 
 ``rows`` (R, sorted particle ids): every free particle, and the frozen ones that have a pair
 (a free neighbour with a larger id) or an intact bond to a free particle; row k is
-``cols[row_ptr[k]:row_ptr[k + 1]]`` (j > rows[k], sorted). ``trow_ptr`` (A+1): the pairs in
-which the k-th free particle ``ActiveSet.active[k]`` is the j side have their ``pj`` rows in
+``cols[row_ptr[k]:row_ptr[k + 1]]`` (j > rows[k], sorted). Block b owns the particle ids
+``[bhi[b−1], bhi[b])`` and the rows ``block[b]:block[b + 1]``; the j side of a pair within a
+block is summed straight into j's force. A pair whose j lies in a later block *crosses*:
+``slot[q]`` (−1 for the others) is its row in the buffer ``pj`` (force on i, N, so −that on
+j, and torque on j, N m; zero while it does not touch). The crossing pairs in which the k-th
+free particle ``ActiveSet.active[k]`` is the j side have their rows in
 ``trow_ptr[k]:trow_ptr[k + 1]`` (in pair order), so the gather reads memory in sequence; the
-rows from ``trow_ptr[A]`` on hold the pairs whose j is frozen (never gathered). Without frozen
-particles ``rows`` is 0…N−1 and this is the plain half list."""
+rows from ``trow_ptr[A]`` on hold those whose j is frozen (never gathered). ``bond`` (P):
+index of the pair's intact bond or −1. ``fpair`` (P, 3): force on i (N) of each touching pair
+at the last step that recorded it (the last step of every ``advance`` call; read by
+``Simulation.contacts``). Without frozen particles ``rows`` is 0…N−1 and this is the plain
+half list."""
 
 ActiveSet = namedtuple(
     "ActiveSet",
@@ -87,8 +92,9 @@ WallArrays.__doc__ = """All wall primitives, packed (see dem.walls)."""
 def empty_pair_list(n: int = 0) -> PairList:
     """A pair list with no rows and no pairs (a rebuild comes before the first step)."""
     z = np.zeros(0, np.int64)
-    return PairList(z, np.zeros(1, np.int64), z.copy(), np.zeros(1, np.int64), z.copy(),
-                    np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8), np.zeros((0, 6)), z.copy())
+    return PairList(z, np.zeros(1, np.int64), z.copy(), np.zeros(2, np.int64), np.full(1, n, np.int64),
+                    np.zeros(1, np.int64), z.copy(), np.zeros((0, HISTORY_SIZE)), np.zeros(0, np.uint8),
+                    np.zeros((0, 6)), z.copy(), np.zeros((0, 3)))
 
 
 def empty_bonds(n: int) -> Bonds:

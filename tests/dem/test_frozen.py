@@ -13,7 +13,7 @@ import pytest
 
 import dem.simulation as simmod
 from dem import Interaction, Material, Simulation
-from dem.neighbour import active_set, build_pairs
+from dem.neighbour import active_set, block_layout, build_pairs, n_blocks
 
 R = 0.01
 DT = 1.0e-5
@@ -69,7 +69,7 @@ def test_build_pairs_matches_brute_force(far):
     clump = np.full(n, -1, np.int64)
     act = active_set(pos, rad, frozen, np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.uint8),
                      skin, 10**6)
-    rows, row_ptr, cols, trow_ptr, slot = build_pairs(pos, rad, clump, skin, 10**6, act)
+    rows, row_ptr, cols = build_pairs(pos, rad, clump, skin, 10**6, act)
     got = {(int(i), int(j)) for i, j in zip(np.repeat(rows, np.diff(row_ptr)), cols)}
     d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
     cut = rad[:, None] + rad[None] + skin
@@ -77,18 +77,70 @@ def test_build_pairs_matches_brute_force(far):
     assert got == set(zip(ii.tolist(), jj.tolist()))
     assert np.all(np.diff(rows) > 0) and all(np.all(np.diff(cols[a:b]) > 0) for a, b in zip(row_ptr[:-1], row_ptr[1:]))
     assert np.array_equal(act.active, np.flatnonzero(frozen == 0))
-    # j-side buffer rows: those of the pairs whose j is the k-th free particle are
-    # trow_ptr[k]:trow_ptr[k + 1], in pair order; the pairs with a frozen j come after
-    assert np.array_equal(np.sort(slot), np.arange(cols.size))
-    pair_i = np.repeat(rows, np.diff(row_ptr))
-    for k, j in enumerate(act.active):
-        q = np.flatnonzero(cols == j)
-        assert np.array_equal(slot[q], np.arange(trow_ptr[k], trow_ptr[k + 1]))
-        assert np.all(pair_i[q] < j)
-    assert np.all(slot[frozen[cols] == 1] >= trow_ptr[-1])
     # rows: the free particles and the frozen ones that own a pair
     owners = set(np.flatnonzero(frozen == 0).tolist()) | set(ii[frozen[ii] == 1].tolist())
     assert set(rows.tolist()) == owners
+
+
+def test_block_layout_partitions_rows_and_crossing_pairs():
+    """The pair sweep's blocks (dem.neighbour.block_layout): consecutive id ranges with equal
+    numbers of free particles, cut at free ids; a pair is in its block exactly when its j is,
+    and the crossing pairs' buffer rows are grouped by free j in pair order, frozen j last."""
+    assert [n_blocks(a) for a in (0, 1999, 2000, 4095, 4096, 8191, 8192, 18252, 10**7)] == [1, 1, 2, 2, 2, 2, 4, 8, 64]
+    rng = np.random.default_rng(5)
+    n = 9000
+    pos = rng.uniform(0.0, 0.5, (n, 3))
+    pos = pos[np.argsort(pos[:, 0])]  # ids in spatial order, as a packing's usually are
+    rad = np.full(n, 0.01)
+    frozen = (rng.random(n) < 0.05).astype(np.uint8)
+    clump = np.full(n, -1, np.int64)
+    act = active_set(pos, rad, frozen, np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.uint8),
+                     0.004, 10**6)
+    rows, row_ptr, cols = build_pairs(pos, rad, clump, 0.004, 10**6, act)
+    block, bhi, trow_ptr, slot = block_layout(rows, row_ptr, cols, act.active, act.act_index, n)
+    nb = n_blocks(act.active.size)
+    assert nb == 4 and block.size == nb + 1 and bhi.size == nb and bhi[-1] == n
+    assert block[0] == 0 and block[-1] == rows.size and np.all(np.diff(block) > 0)
+    assert np.all(frozen[bhi[:-1]] == 0)
+    lo = np.r_[0, bhi[:-1]]
+    free_per_block = [int(np.sum(frozen[a:b] == 0)) for a, b in zip(lo, bhi)]
+    assert max(free_per_block) - min(free_per_block) <= 1
+    pair_i = np.repeat(rows, np.diff(row_ptr))
+    pair_b = np.repeat(np.arange(nb), np.diff(row_ptr[block]))
+    assert np.all((lo[pair_b] <= pair_i) & (pair_i < bhi[pair_b]))
+    crossing = cols >= bhi[pair_b]
+    assert 0 < crossing.sum() < 0.2 * cols.size
+    assert np.all(slot[~crossing] == -1)
+    assert np.array_equal(np.sort(slot[crossing]), np.arange(int(crossing.sum())))
+    for k, j in enumerate(act.active):
+        q = np.flatnonzero(crossing & (cols == j))
+        assert np.array_equal(slot[q], np.arange(trow_ptr[k], trow_ptr[k + 1]))
+    assert np.all(slot[crossing & (frozen[cols] == 1)] >= trow_ptr[-1])
+
+
+def test_multi_block_bed_obeys_the_third_law_on_1_and_2_threads():
+    """A packed bed of 4,500 free spheres is swept in two blocks, so a few per cent of its pairs
+    cross from one block into the other: without gravity or walls the pair forces still sum to
+    zero (to 1e-12 of their magnitudes), and 1 and 2 threads give the same numbers."""
+    pos = _block(18, 18, 14, seed=7) * 0.998  # 0.2 % closer than touching: every lattice pair overlaps
+    assert n_blocks(len(pos)) >= 2
+    rng = np.random.default_rng(8)
+    vel = rng.normal(0.0, 0.01, pos.shape)
+    out = []
+    old = numba.get_num_threads()
+    try:
+        for t in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(t)
+            sim = _sim(pos, vel=vel, bonds=False, plane=False, gravity=(0.0, 0.0, 0.0))
+            sim.run(steps=20)
+            out.append((sim.positions, sim.velocities, sim.forces))
+            f = sim.forces
+            assert np.all(np.abs(f.sum(axis=0)) < 1e-12 * np.abs(f).sum())
+            assert sim.n_contacts > 2 * len(pos)
+    finally:
+        numba.set_num_threads(old)
+    for a, b in zip(*out):
+        assert np.array_equal(a, b)
 
 
 @pytest.mark.parametrize("layout", ["append", "prepend", "interleave"])
