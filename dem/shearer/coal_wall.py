@@ -30,7 +30,7 @@ import numpy as np
 
 from .config import ShearerConfig
 
-PACKING_VERSION = 1  # bump when the packing procedure changes (invalidates the cache)
+PACKING_VERSION = 2  # bump when the packing procedure or the numbers of its settling run change (invalidates the cache); 2: the blocked pair sweep changed the summation order
 SETTLE_E_MAX = 1.0e7  # Pa: the stiffness used while settling
 
 
