@@ -83,16 +83,18 @@ def _clear_row(a, r):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def pair_forces(p, pl, bonds, table, rolling_model, dt, fsum, record):
+def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
     """Hertz–Mindlin forces, or parallel-bond forces for intactly bonded pairs, of every listed pair.
 
     Sweeps the blocks of the list (:func:`dem.neighbour.block_layout`) in parallel, each in row
     order (``pl.rows``: the free particles and the frozen ones with a pair). ``fsum`` (N, 7)
     receives every particle's force (N) and torque (N m) from its pairs, and in column 6 the
     largest relative overlap of its own row (every pair is some particle's i side, so the
-    largest of these covers all pairs): a block first zeroes the rows of the ids it owns, then
-    adds each pair's i side to ``fsum[i]`` and its j side to ``fsum[j]`` — no other block writes
-    there, since j > i — unless the pair crosses into a later block; then the j side goes to
+    largest of these covers all pairs): a block first zeroes the rows of its free particles
+    (``active``, of the :class:`dem.state.ActiveSet` the list was built for; held particles'
+    rows collect sums that nothing reads, so a step stays O(free particles)), then adds each
+    pair's i side to ``fsum[i]`` and its j side to ``fsum[j]`` — no other block writes there,
+    since j > i — unless the pair crosses into a later block; then the j side goes to
     the buffer ``pl.pj`` (force on i, so −that on j, and torque on j), gathered by
     :func:`particle_forces`. The numbers depend on the blocks, which depend on the free
     particles only, not on the thread count. With ``record`` each touching pair's force on i is
@@ -108,13 +110,13 @@ def pair_forces(p, pl, bonds, table, rolling_model, dt, fsum, record):
     bparams, bstate, broken = bonds.params, bonds.state, bonds.broken
     has_bonds = broken.shape[0] > 0
     n = fsum.shape[0]
+    na = active.shape[0]
     nb = block.shape[0] - 1
     for blk in prange(nb):
-        lo = bhi[blk - 1] if blk > 0 else 0
         hi = bhi[blk] if blk < nb - 1 else n
-        for k in range(lo, hi):
+        for ka in range((na * blk) // nb, (na * (blk + 1)) // nb):  # the block's free ids (see block_layout)
             for c in range(7):
-                fsum[k, c] = 0.0
+                fsum[active[ka], c] = 0.0
         for r in range(block[blk], block[blk + 1]):
             i = rows[r]
             xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -608,7 +610,7 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
     if need_forces:
         # forces at the current state without advancing it: a zero step leaves the incremental
         # springs (tangential, rolling, bonds) where they are
-        pair_forces(p, pl, bonds, table, rolling_model, 0.0, fsum, True)
+        pair_forces(p, pl, active, bonds, table, rolling_model, 0.0, fsum, True)
         particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2,
                         fsum, limits, scratch)
         wa, wb = wb, wa
@@ -631,7 +633,7 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
             pl, lost = _rebuild(p, pl, bonds, act, skin, max_cells)
             rebuilds += 1
         more = s + 1 < nsteps
-        pair_forces(p, pl, bonds, table, rolling_model, dt, fsum, not more)
+        pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, not more)
         dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, dt, t, True, more,
                                          ovl, disp2, fsum, limits, scratch)
         wa, wb = wb, wa
