@@ -29,7 +29,7 @@ from numba import njit, prange
 from .bonds import bond_force, map_bonds
 from .state import PairList
 from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
-from .neighbour import block_layout, build_pairs, transfer_history
+from .neighbour import block_free_start, block_layout, build_pairs, transfer_history
 from .rigid import clump_update
 from .walls.kernels import body_transforms, closest_point_triangle, rotate, to_body
 
@@ -114,7 +114,7 @@ def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
     nb = block.shape[0] - 1
     for blk in prange(nb):
         hi = bhi[blk] if blk < nb - 1 else n
-        for ka in range((na * blk) // nb, (na * (blk + 1)) // nb):  # the block's free ids (see block_layout)
+        for ka in range(block_free_start(na, nb, blk), block_free_start(na, nb, blk + 1)):
             for c in range(7):
                 fsum[active[ka], c] = 0.0
         for r in range(block[blk], block[blk + 1]):
@@ -552,10 +552,7 @@ def _rebuild(p, pl, bonds, act, skin, max_cells):
     rows, row_ptr, cols = build_pairs(p.pos, p.radius, p.clump, skin, max_cells, act)
     block, bhi, trow_ptr, slot = block_layout(rows, row_ptr, cols, act.active, act.act_index, p.pos.shape[0])
     npairs = cols.shape[0]
-    ncross = 0
-    for q in range(npairs):
-        if slot[q] >= 0:
-            ncross += 1
+    ncross = np.count_nonzero(slot >= 0)
     hist = np.empty((npairs, HISTORY_SIZE))
     transfer_history(pl.rows, pl.row_ptr, pl.cols, pl.hist, rows, row_ptr, cols, hist)
     touch = np.zeros(npairs, np.uint8)

@@ -449,6 +449,13 @@ def n_blocks(n_free):
 
 
 @njit(cache=True)
+def block_free_start(n_free, nb, b):
+    """Index into ``ActiveSet.active`` of the first free particle of block b of ``nb``
+    (b = nb gives ``n_free``): the blocks hold equal numbers of free particles."""
+    return (n_free * b) // nb
+
+
+@njit(cache=True)
 def block_layout(rows, row_ptr, cols, active, act_index, n):
     """Cut the rows of a half list into :func:`n_blocks` blocks of consecutive particle ids
     with equal numbers of free particles, and lay out the buffer of the *crossing* pairs.
@@ -471,39 +478,37 @@ def block_layout(rows, row_ptr, cols, active, act_index, n):
     block[0] = 0
     r = 0
     for b in range(nb - 1):
-        bhi[b] = active[(na * (b + 1)) // nb]
+        bhi[b] = active[block_free_start(na, nb, b + 1)]
         while r < nr and rows[r] < bhi[b]:
             r += 1
         block[b + 1] = r
     bhi[nb - 1] = n
     block[nb] = nr
+    # mark the crossing pairs (slot 0 for now) and count them by j; then, in pair order, give
+    # each its buffer row: grouped by free j, then those whose j is frozen
     slot = np.full(cols.shape[0], -1, np.int64)
     trow_ptr = np.zeros(na + 1, np.int64)
-    nfz = 0
     for b in range(nb):
         for q in range(row_ptr[block[b]], row_ptr[block[b + 1]]):
             j = cols[q]
             if j >= bhi[b]:
+                slot[q] = 0
                 k = act_index[j]
                 if k >= 0:
                     trow_ptr[k + 1] += 1
-                else:
-                    nfz += 1
     for k in range(na):
         trow_ptr[k + 1] += trow_ptr[k]
     fill = trow_ptr[:-1].copy()
     rest = trow_ptr[na]
-    for b in range(nb):
-        for q in range(row_ptr[block[b]], row_ptr[block[b + 1]]):
-            j = cols[q]
-            if j >= bhi[b]:
-                k = act_index[j]
-                if k >= 0:
-                    slot[q] = fill[k]
-                    fill[k] += 1
-                else:
-                    slot[q] = rest
-                    rest += 1
+    for q in range(cols.shape[0]):
+        if slot[q] >= 0:
+            k = act_index[cols[q]]
+            if k >= 0:
+                slot[q] = fill[k]
+                fill[k] += 1
+            else:
+                slot[q] = rest
+                rest += 1
     return block, bhi, trow_ptr, slot
 
 
