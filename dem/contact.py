@@ -8,7 +8,14 @@ relative kinematics at the contact point. Rolling models are a parameter ("style
 * ``ROLLING_EPSD2`` (1, default): elastic–plastic spring, kr = St R*², incremental
   torque capped at μr R* |Fn| (Ai et al. 2011; LIGGGHTS ``epsd2``);
 * ``ROLLING_CDT`` (2): constant directional torque μr R* |Fn| opposing the relative
-  rolling velocity (EDEM "type A").
+  rolling velocity (LIGGGHTS ``cdt``);
+* ``ROLLING_EDEM`` (3): EDEM's standard rolling friction: on *each* body the torque
+  τi = −μr |Fn| Ri ω̂i, with Ri the distance from the body's centre of mass to the contact
+  point (a clump's, not its member sphere's) and ω̂i the unit vector of the body's own
+  angular velocity (not the relative one, and not relative to a wall's spin). It is not a
+  relative law: the two torques of a pair are not equal and opposite. :func:`hertz_mindlin`
+  returns no rolling torque for it; the callers add :func:`edem_rolling_torque` per body,
+  since only they know each body's centre of mass (``docs/rolling.md``).
 
 The per-contact history is 6 doubles: tangential spring ξ (m) and rolling torque (N m).
 """
@@ -21,7 +28,8 @@ from numba import njit
 ROLLING_NONE = 0
 ROLLING_EPSD2 = 1
 ROLLING_CDT = 2
-ROLLING_MODELS = {"none": ROLLING_NONE, "epsd2": ROLLING_EPSD2, "cdt": ROLLING_CDT}
+ROLLING_EDEM = 3
+ROLLING_MODELS = {"none": ROLLING_NONE, "epsd2": ROLLING_EPSD2, "cdt": ROLLING_CDT, "edem": ROLLING_EDEM}
 
 HISTORY_SIZE = 6
 _SQRT_5_6 = math.sqrt(5.0 / 6.0)
@@ -107,7 +115,7 @@ def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
     mx = 0.0
     my = 0.0
     mz = 0.0
-    if rolling_model != ROLLING_NONE and mu_r > 0.0:
+    if (rolling_model == ROLLING_EPSD2 or rolling_model == ROLLING_CDT) and mu_r > 0.0:
         wn = wx * nx + wy * ny + wz * nz
         wtx = wx - wn * nx
         wty = wy - wn * ny
@@ -137,3 +145,28 @@ def hertz_mindlin(delta, nx, ny, nz, vx, vy, vz, wx, wy, wz, r_eff, m_eff,
                 my = -mmax * wty / wt
                 mz = -mmax * wtz / wt
     return (fn * nx + ftx, fn * ny + fty, fn * nz + ftz, ftx, fty, ftz, mx, my, mz, fn)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def edem_rolling_torque(mu_r, fn, lever, ox, oy, oz):
+    """EDEM's standard rolling friction on one body: τ = −μr |Fn| R ω̂ (N m), with ``lever`` R
+    the distance (m) from the body's centre of mass to the contact point, ``fn`` = |Fn| (N)
+    and ω = (ox, oy, oz) the body's own angular velocity (rad/s); zero when it does not spin."""
+    w = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if w > 0.0 and mu_r > 0.0:
+        s = -mu_r * fn * lever / w
+        return s * ox, s * oy, s * oz
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def body_lever(i, px, py, pz, clump, cpos, own):
+    """Distance (m) from the centre of mass of particle i's body to the point (px, py, pz): ``own``
+    (the sphere's centre-to-contact distance) for a free sphere, else to its clump's centre."""
+    k = clump[i]
+    if k < 0:
+        return own
+    dx = px - cpos[k, 0]
+    dy = py - cpos[k, 1]
+    dz = pz - cpos[k, 2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)

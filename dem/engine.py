@@ -28,7 +28,8 @@ from numba import njit, prange
 
 from .bonds import bond_force, map_bonds
 from .state import PairList
-from .contact import FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, hertz_mindlin
+from .contact import (FASTMATH, HISTORY_SIZE, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_EDEM, body_lever,
+                      edem_rolling_torque, hertz_mindlin)
 from .neighbour import block_free_start, block_layout, build_pairs, transfer_history
 from .rigid import clump_update
 from .walls.kernels import body_transforms, closest_point_triangle, rotate, to_body
@@ -83,7 +84,7 @@ def _clear_row(a, r):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
+def pair_forces(p, pl, active, bonds, cpos, table, rolling_model, dt, fsum, record):
     """Hertz–Mindlin forces, or parallel-bond forces for intactly bonded pairs, of every listed pair.
 
     Sweeps the blocks of the list (:func:`dem.neighbour.block_layout`) in parallel, each in row
@@ -99,12 +100,14 @@ def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
     :func:`particle_forces`. The numbers depend on the blocks, which depend on the free
     particles only, not on the thread count. With ``record`` each touching pair's force on i is
     also stored in ``pl.fpair`` (for :meth:`dem.Simulation.contacts`). A bond that fails in
-    this step leaves its pair to the contact law from this step on.
+    this step leaves its pair to the contact law from this step on. ``cpos`` (C, 3): the clumps'
+    centres of mass (m), the lever arms of the ``edem`` rolling law (:mod:`dem.contact`).
     """
     # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
     # made through namedtuple fields inside prange, and views/field reads in the loop body
     # would cost atomic reference counts shared by all threads.
-    pos, vel, omega, radius, inv_mass, mtype = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype
+    pos, vel, omega, radius, inv_mass, mtype, clump = p.pos, p.vel, p.omega, p.radius, p.inv_mass, p.mtype, p.clump
+    edem = rolling_model == ROLLING_EDEM
     rows, row_ptr, cols, block, bhi = pl.rows, pl.row_ptr, pl.cols, pl.block, pl.bhi
     hist, touch, pj, pair_bond, slot, fpair = pl.hist, pl.touch, pl.pj, pl.bond, pl.slot, pl.fpair
     bparams, bstate, broken = bonds.params, bonds.state, bonds.broken
@@ -177,6 +180,15 @@ def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
                         delta, nx, ny, nz, vx, vy, vz, wx, wy, wz,
                         ri * radius[j] / rs, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR],
                         table[ti, tj, P_BETA], table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
+                mjx, mjy, mjz = -mx, -my, -mz
+                if edem and not bonded:
+                    # per body, about its own centre of mass, from its own spin (dem.contact)
+                    px, py, pz = xi - ai * nx, yi - ai * ny, zi - ai * nz
+                    mu_r = table[mtype[i], mtype[j], P_MUR]
+                    mx, my, mz = edem_rolling_torque(mu_r, fn, body_lever(i, px, py, pz, clump, cpos, ai),
+                                                     omega[i, 0], omega[i, 1], omega[i, 2])
+                    mjx, mjy, mjz = edem_rolling_torque(mu_r, fn, body_lever(j, px, py, pz, clump, cpos, aj),
+                                                        omega[j, 0], omega[j, 1], omega[j, 2])
                 if record:
                     fpair[q, 0] = fx
                     fpair[q, 1] = fy
@@ -195,17 +207,17 @@ def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
                     fsum[j, 0] -= fx
                     fsum[j, 1] -= fy
                     fsum[j, 2] -= fz
-                    fsum[j, 3] += -aj * qx - mx
-                    fsum[j, 4] += -aj * qy - my
-                    fsum[j, 5] += -aj * qz - mz
+                    fsum[j, 3] += -aj * qx + mjx
+                    fsum[j, 4] += -aj * qy + mjy
+                    fsum[j, 5] += -aj * qz + mjz
                 else:
                     sq = slot[q]
                     pj[sq, 0] = fx
                     pj[sq, 1] = fy
                     pj[sq, 2] = fz
-                    pj[sq, 3] = -aj * qx - mx
-                    pj[sq, 4] = -aj * qy - my
-                    pj[sq, 5] = -aj * qz - mz
+                    pj[sq, 3] = -aj * qx + mjx
+                    pj[sq, 4] = -aj * qy + mjy
+                    pj[sq, 5] = -aj * qz + mjz
                 somax = max(somax, delta / min(ri, radius[j]))
             fsum[i, 0] += sfx
             fsum[i, 1] += sfy
@@ -218,10 +230,14 @@ def pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, record):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy, wwz,
+def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, blever, wvx, wvy, wvz, b, body_omega,
                   vel, omega, radius, mass, mtype, table, rolling_model, dt,
                   old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, acc):
     """One wall contact of particle i: carry its history, compute the force, add it.
+
+    ``lever`` (m): from the sphere's centre to the contact point; ``blever`` (m): from its body's
+    centre of mass (the clump's for a member) to the contact point, for the ``edem`` rolling law;
+    ``b`` the wall's body, whose spin ``body_omega[b]`` the relative rolling laws subtract.
 
     ``acc = (nnew, used, fx, fy, fz, tx, ty, tz, omax)``: slots used so far (rows k*N + i), the
     bit mask of old slots taken over, force (N), torque (N m), largest overlap/radius; returns
@@ -260,9 +276,12 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, wvx, wvy, wvz, wwx, wwy
     vz = vel[i, 2] - lever * (ox * ny - oy * nx) - wvz
     ti = mtype[i]
     fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
-        delta, nx, ny, nz, vx, vy, vz, ox - wwx, oy - wwy, oz - wwz,
+        delta, nx, ny, nz, vx, vy, vz, ox - body_omega[b, 0], oy - body_omega[b, 1], oz - body_omega[b, 2],
         radius[i], mass[i], table[ti, mat, P_ESTAR], table[ti, mat, P_GSTAR], table[ti, mat, P_BETA],
         table[ti, mat, P_MUS], table[ti, mat, P_MUR], rolling_model, dt, new_hist, h)
+    if rolling_model == ROLLING_EDEM:
+        # the body's own spin, not relative to the wall's (EDEM); lever to its centre of mass
+        mx, my, mz = edem_rolling_torque(table[ti, mat, P_MUR], fn, blever, ox, oy, oz)
     tx = -lever * (ny * ftz - nz * fty) + mx
     ty = -lever * (nz * ftx - nx * ftz) + my
     tz = -lever * (nx * fty - ny * ftx) + mz
@@ -300,7 +319,7 @@ def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2,
+def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_model, dt, t, kick, drift, ovl, disp2,
                     fsum, limits, scratch):
     """For each free particle (``active``): its pair sums ``fsum[i]`` (see :func:`pair_forces`)
     plus the j sides of its crossing pairs, wall contacts and gravity; second half kick when
@@ -320,7 +339,7 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
     largest danger that is not NaN and the number of NaN dangers (max and count reductions of
     the parallel loop: exact, independent of the thread count)."""
     pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
-    radius, mass, inv_mass, inv_inertia, mtype = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype
+    radius, mass, inv_mass, inv_inertia, mtype, clump = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype, p.clump
     trow_ptr, pj = pl.trow_ptr, pl.pj
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
@@ -382,11 +401,12 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
                 b = plane_body[k]
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
+                lev = max(dist, 0.0)
                 acc = _wall_contact(
-                    i, k, plane_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0), wvx, wvy, wvz,
-                    body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
-                    table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
-                    new_hist, acc)
+                    i, k, plane_mat[k], nx, ny, nz, rad - dist, lev,
+                    body_lever(i, x - lev * nx, y - lev * ny, z - lev * nz, clump, cpos, lev), wvx, wvy, wvz,
+                    b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
+                    old_hist, old_count, new_obj, new_normal, new_hist, acc)
         # cylinders (inside or outside), optionally bounded along the axis
         for k in range(n_cyl):
             b = cyl_body[k]
@@ -411,11 +431,12 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
                 nx, ny, nz = sgn * rx / rho, sgn * ry / rho, sgn * rz / rho
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
+                lev = max(dist, 0.0)
                 acc = _wall_contact(
-                    i, n_planes + k, cyl_mat[k], nx, ny, nz, rad - dist, max(dist, 0.0), wvx, wvy, wvz,
-                    body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
-                    table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
-                    new_hist, acc)
+                    i, n_planes + k, cyl_mat[k], nx, ny, nz, rad - dist, lev,
+                    body_lever(i, x - lev * nx, y - lev * ny, z - lev * nz, clump, cpos, lev), wvx, wvy, wvz,
+                    b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
+                    old_hist, old_count, new_obj, new_normal, new_hist, acc)
         # triangle meshes: static cell grid in each mesh's body frame. The candidate contacts
         # of one mesh are taken nearest first; one is kept only if its closest point lies in
         # front of the tangent plane of every contact already kept (a point on or behind it
@@ -501,10 +522,10 @@ def particle_forces(p, pl, active, w, wold, wnew, table, gravity, rolling_model,
                 wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
                 acc = _wall_contact(
-                    i, n_planes + n_cyl + mm, mesh_mat[mm], nx, ny, nz, rad - dist, dist, wvx, wvy, wvz,
-                    body_omega[b, 0], body_omega[b, 1], body_omega[b, 2], vel, omega, radius, mass, mtype,
-                    table, rolling_model, dt, old_obj, old_normal, old_hist, old_count, new_obj, new_normal,
-                    new_hist, acc)
+                    i, n_planes + n_cyl + mm, mesh_mat[mm], nx, ny, nz, rad - dist, dist,
+                    body_lever(i, x - dist * nx, y - dist * ny, z - dist * nz, clump, cpos, dist), wvx, wvy, wvz,
+                    b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
+                    old_hist, old_count, new_obj, new_normal, new_hist, acc)
         nnew, used, fx, fy, fz, tx, ty, tz, omax = acc
         _store_count(new_count, i, nnew)
         force[i, 0] = fx
@@ -607,8 +628,8 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
     if need_forces:
         # forces at the current state without advancing it: a zero step leaves the incremental
         # springs (tangential, rolling, bonds) where they are
-        pair_forces(p, pl, active, bonds, table, rolling_model, 0.0, fsum, True)
-        particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2,
+        pair_forces(p, pl, active, bonds, c.pos, table, rolling_model, 0.0, fsum, True)
+        particle_forces(p, pl, active, w, wa, wb, c.pos, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2,
                         fsum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
@@ -630,8 +651,8 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
             pl, lost = _rebuild(p, pl, bonds, act, skin, max_cells)
             rebuilds += 1
         more = s + 1 < nsteps
-        pair_forces(p, pl, active, bonds, table, rolling_model, dt, fsum, not more)
-        dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, table, gravity, rolling_model, dt, t, True, more,
+        pair_forces(p, pl, active, bonds, c.pos, table, rolling_model, dt, fsum, not more)
+        dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, c.pos, table, gravity, rolling_model, dt, t, True, more,
                                          ovl, disp2, fsum, limits, scratch)
         wa, wb = wb, wa
         if clumps:

@@ -58,7 +58,8 @@ class Simulation:
 
     Parameters: ``gravity`` (m/s²); ``dt`` (s) or ``None`` for ``dt_fraction`` × the
     Rayleigh time of the smallest particle; ``rolling_model`` one of ``"epsd2"``
-    (default), ``"cdt"``, ``"none"``; ``skin`` Verlet skin (m, default ¼ of the smallest
+    (default), ``"cdt"``, ``"edem"`` (EDEM's standard rolling friction), ``"none"``
+    (:mod:`dem.contact`, ``docs/rolling.md``); ``skin`` Verlet skin (m, default ¼ of the smallest
     radius); ``overlap_limit`` the overlap/radius at which a run is stopped as unstable;
     ``seed`` for anything random the simulation does. A run is stopped as unstable, checked
     every step, when a particle overlaps beyond ``overlap_limit``, moves faster than
