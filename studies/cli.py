@@ -20,14 +20,14 @@ def build_parser() -> argparse.ArgumentParser:
     from dem import cli as dem_cli
 
     dem_cli.add_commands(sub)
-    for name in ("surrogate.cli", "studies.study_cli", "dem.calibration.cli"):
-        try:
-            module = __import__(name, fromlist=["add_commands"])
-        except ModuleNotFoundError as exc:  # a package not built yet
-            if exc.name != name:
-                raise
-            continue
+    for name in ("surrogate.cli", "studies.study_cli"):
+        module = __import__(name, fromlist=["add_commands"])
         module.add_commands(sub)
+    from dem.calibration import cli as calibration_cli
+    from studies import calibration
+
+    # `drumopt calibrate fit` needs the surrogate and the optimiser, which dem does not know
+    calibration.add_fit_command(calibration_cli.add_commands(sub))
     return parser
 
 

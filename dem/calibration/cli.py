@@ -70,9 +70,11 @@ def _repose(args: argparse.Namespace) -> int:
     out = _out(args, "repose")
     r = run_repose(particles=args.particles, seeds=args.seeds, youngs_modulus=args.youngs_modulus,
                    lift_speed=args.lift_speed, cylinder_radius=args.cylinder_radius, sectors=args.sectors,
-                   dt_fraction=args.dt_fraction, threads=args.threads, seed=args.seed, out=out)
+                   dt_fraction=args.dt_fraction, threads=args.threads, seed=args.seed, out=out, coal=args.coal)
     s, t = r["summary"], r["table"]
-    print(f"repose: {s['particles']} pyramid lumps, cylinder R = {s['cylinder_radius_m']:.3f} m lifted at "
+    cc = s["coal_coal"]
+    print(f"repose: {s['particles']} {s['shape']} particles of coal {s['coal']!r} ({s['rolling_model']} rolling, "
+          f"coal-coal mu_s {cc['sliding_friction']:g}, mu_r {cc['rolling_friction']:g}), cylinder R = {s['cylinder_radius_m']:.3f} m lifted at "
           f"{s['lift_speed_m_s']:g} m/s, E_coal = {s['youngs_modulus_coal_Pa']:.3g} Pa (reduced), "
           f"dt = {s['dt_s']:.3g} s")
     for _, row in t.iterrows():
@@ -80,14 +82,17 @@ def _repose(args: argparse.Namespace) -> int:
               f"pooled fit {row['pooled_angle_deg']:.2f}), heap height {row['heap_height_m'] * 1e3:.0f} mm, "
               f"{row['wall_time_s']:.1f} s")
     print(f"  angle of repose {s['angle_deg']:.2f} ± {s['angle_std_deg']:.2f} deg over {len(t)} seeds "
+          f"(standard error {s['angle_sem_deg']:.2f}) "
           f"(seed's experiment {s['seed_experiment_deg']} deg); wall time {s['wall_time_s']:.1f} s")
     print(f"wrote {out}/repose.csv, repose.json, repose.png")
     return 0
 
 
-def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Register ``drumopt calibrate`` and its sub-commands."""
-    from .repose import DEFAULT_YOUNGS_MODULUS
+def add_commands(subparsers: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """Register ``drumopt calibrate`` and its sub-commands; returns its sub-parsers (``fit`` is
+    added by :mod:`studies.calibration`)."""
+    from ..coals import coal_names
+    from .repose import DEFAULT_COAL, DEFAULT_PARTICLES, DEFAULT_YOUNGS_MODULUS
     from .rebound import DEFAULT_RESTITUTIONS, DROP_HEIGHT
 
     parser = subparsers.add_parser("calibrate", help="the seed's calibration tests (rebound, sliding, repose)")
@@ -125,10 +130,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                     help="time step as a fraction of the Rayleigh time (default 0.2)")
     sl.set_defaults(func=_sliding)
 
-    rp = sub.add_parser("repose", help="angle of repose of a heap of pyramid lumps (lifted cylinder)")
+    rp = sub.add_parser("repose", help="angle of repose of a heap of a named coal (lifted cylinder)")
     common(rp, "repose", DEFAULT_YOUNGS_MODULUS,
            f"default {DEFAULT_YOUNGS_MODULUS:g}, reduced from Table 1's {COAL.youngs_modulus:g} for speed")
-    rp.add_argument("--particles", type=int, default=500, help="number of lumps (default 500)")
+    rp.add_argument("--particles", type=int, default=DEFAULT_PARTICLES,
+                    help=f"number of particles (default {DEFAULT_PARTICLES})")
     rp.add_argument("--seeds", type=int, default=3, help="number of seeds, seed ... seed+seeds-1 (default 3)")
     rp.add_argument("--lift-speed", type=float, default=0.1, metavar="M_S",
                     help="cylinder lifting speed in m/s (default 0.1)")
@@ -139,5 +145,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                     help="time step as a fraction of the Rayleigh time (default 0.2)")
     rp.add_argument("--threads", type=int, default=1,
                     help="numba threads (default 1: faster than 2 on a shared 2-core machine)")
+    rp.add_argument("--coal", default=DEFAULT_COAL, metavar="NAME",
+                    help=f"named coal to heap: {', '.join(coal_names())} (default {DEFAULT_COAL}, the shearer's)")
     rp.set_defaults(func=_repose)
+    return sub
 

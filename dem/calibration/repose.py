@@ -33,6 +33,7 @@ ran ~9× slower per step than one). The seed's experiment measured 37.8°.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -41,11 +42,15 @@ import numpy as np
 import pandas as pd
 
 from ..clumps import named_shape
+from ..coals import CoalModel, load_coal
 from ..simulation import Simulation
-from ._common import check_range, coal, figure, out_dir, table1, write_json
+from . import _common
+from ._common import check_range, figure, out_dir, write_json
 
 SEED_EXPERIMENT_DEG = 37.8
-DEFAULT_YOUNGS_MODULUS = 1e7  # Pa
+DEFAULT_YOUNGS_MODULUS = 1e8  # Pa: the shearer runs' reduced stiffness (ShearerConfig.coal.youngs_modulus)
+DEFAULT_COAL = "table1"
+DEFAULT_PARTICLES = 2000
 SCALE = 0.015  # m, volume-equivalent radius of a lump
 BASE_LAYER = 2 * SCALE  # m: the tops of a single layer of lumps on the plate (the run-out skirt)
 
@@ -116,9 +121,10 @@ def measure_repose_angle(positions, radii, plate_z: float = 0.0, centre=None, bi
     }
 
 
-def default_cylinder_radius(particles: int) -> float:
-    """Radius (m) whose settled column (solid fraction 0.5) is as tall as it is wide."""
-    v = particles * 4.0 / 3.0 * math.pi * SCALE**3 / 0.5
+def default_cylinder_radius(particles: int, scale: float = SCALE) -> float:
+    """Radius (m) whose settled column (solid fraction 0.5) of ``particles`` of volume-equivalent
+    radius ``scale`` (m) is as tall as it is wide."""
+    v = particles * 4.0 / 3.0 * math.pi * scale**3 / 0.5
     return (v / (2.0 * math.pi)) ** (1.0 / 3.0)
 
 
@@ -131,18 +137,29 @@ def _settle(sim, n, ke_per_lump, t_min, t_max, chunk=0.05) -> float:
             return t
 
 
+def _particle_bound(coal: CoalModel, scale: float) -> float:
+    """Radius (m) of the sphere about its centre that holds one particle of ``coal``."""
+    if coal.shape == "sphere":
+        return scale * (1.0 + coal.radius_spread)
+    shape = named_shape(coal.shape)
+    return scale / shape.r_eq * float((np.linalg.norm(shape.offsets, axis=1) + shape.radii).max())
+
+
 def build_heap(particles: int = 500, seed: int = 0, youngs_modulus: float = DEFAULT_YOUNGS_MODULUS,
-               lift_speed: float = 0.1, cylinder_radius: float | None = None, dt_fraction: float = 0.2) -> dict:
-    """Steps 1–3 of the module docstring; returns the final member positions and radii and
-    the phase times."""
+               lift_speed: float = 0.1, cylinder_radius: float | None = None, dt_fraction: float = 0.2,
+               coal: CoalModel | str = DEFAULT_COAL, scale: float = SCALE) -> dict:
+    """Steps 1–3 of the module docstring for ``particles`` particles of ``coal`` (a
+    :class:`dem.coals.CoalModel` or a stored name; its shape, size spread, rolling law and
+    coefficients) of volume-equivalent radius ``scale`` (m); returns the final member positions
+    and radii and the phase times."""
+    coal = load_coal(coal) if isinstance(coal, str) else coal
     rng = np.random.default_rng(seed)
-    shape = named_shape("pyramid")
-    bound = SCALE / shape.r_eq * float((np.linalg.norm(shape.offsets, axis=1) + shape.radii).max())
-    rc = default_cylinder_radius(particles) if cylinder_radius is None else cylinder_radius
+    bound = _particle_bound(coal, scale)
+    rc = default_cylinder_radius(particles, scale) if cylinder_radius is None else cylinder_radius
     a = 2.0 * bound + 0.002
     inner = rc - bound - 0.001
     if inner < 0:
-        raise ValueError(f"cylinder_radius must exceed a lump's size, {bound + 0.001:.3g} m (got {rc!r})")
+        raise ValueError(f"cylinder_radius must exceed a particle's size, {bound + 0.001:.3g} m (got {rc!r})")
     g = np.arange(-inner, inner + 1e-12, a)
     layer = np.array([(x, y) for x in g for y in g if x * x + y * y <= inner * inner])
     if layer.size == 0:
@@ -153,19 +170,29 @@ def build_heap(particles: int = 500, seed: int = 0, youngs_modulus: float = DEFA
     pts += rng.uniform(-0.001, 0.001, pts.shape)
     q = rng.normal(size=(particles, 4))
     q /= np.linalg.norm(q, axis=1)[:, None]
+    radii = scale * rng.uniform(1.0 - coal.radius_spread, 1.0 + coal.radius_spread, particles)
+
+    def new_sim(positions, orientations):
+        sim = Simulation(seed=seed, dt_fraction=dt_fraction, rolling_model=coal.rolling_model)
+        sim.add_material(_common.coal(youngs_modulus))
+        coal.apply(sim)
+        if coal.shape == "sphere":
+            sim.add_spheres(positions, radii)
+        else:
+            sim.add_clumps(positions, coal.shape, orientations=orientations, scale=scale)
+        sim.add_plane(material="steel")
+        return sim
+
     t0 = time.perf_counter()
-    sim = Simulation(seed=seed, dt_fraction=dt_fraction)
-    table1(sim, youngs_modulus)
-    sim.add_clumps(pts, "pyramid", orientations=q)
-    sim.add_plane(material="steel")
+    sim = new_sim(pts, q)
     sim.add_cylinder(rc, bounds=(0.0, float(pts[:, 2].max()) + 2 * bound), material="steel")
     t_fill = _settle(sim, particles, 1e-6, 0.3, 4.0)
-    pos, quat = sim.clump_positions, sim.clump_orientations
+    if coal.shape == "sphere":
+        pos, quat = sim.positions, None
+    else:
+        pos, quat = sim.clump_positions, sim.clump_orientations
     # the settled column in a fresh simulation whose cylinder rises
-    sim2 = Simulation(seed=seed, dt_fraction=dt_fraction)
-    table1(sim2, youngs_modulus)
-    sim2.add_clumps(pos, "pyramid", orientations=quat)
-    sim2.add_plane(material="steel")
+    sim2 = new_sim(pos, quat)
     top = float((sim.positions[:, 2] + sim.radii).max())
     sim2.add_cylinder(rc, bounds=(0.0, top + 2 * bound), material="steel", velocity=(0.0, 0.0, lift_speed))
     t_lift = (top + 2 * bound) / lift_speed
@@ -177,15 +204,21 @@ def build_heap(particles: int = 500, seed: int = 0, youngs_modulus: float = DEFA
             "wall_time_s": time.perf_counter() - t0}
 
 
-def run_repose(particles: int = 500, seeds: int = 3, youngs_modulus: float = DEFAULT_YOUNGS_MODULUS,
+def run_repose(particles: int = DEFAULT_PARTICLES, seeds: int = 3, youngs_modulus: float = DEFAULT_YOUNGS_MODULUS,
                lift_speed: float = 0.1, cylinder_radius: float | None = None, sectors: int = 8,
-               dt_fraction: float = 0.2, threads: int = 1, seed: int = 0, out=None) -> dict:
-    """The heap test for seeds ``seed`` … ``seed + seeds − 1``; returns ``{"table", "summary",
-    "heaps"}`` and, with ``out``, writes ``repose.csv`` (per seed), ``repose.json`` and ``repose.png``."""
+               dt_fraction: float = 0.2, threads: int = 1, seed: int = 0, out=None,
+               coal: CoalModel | str = DEFAULT_COAL, scale: float = SCALE) -> dict:
+    """The heap test of ``coal`` (a :class:`dem.coals.CoalModel` or a stored name) for seeds
+    ``seed`` … ``seed + seeds − 1``; returns ``{"table", "summary", "heaps"}`` and, with ``out``,
+    writes ``repose.csv`` (per seed), ``repose.json`` and ``repose.png``. The summary's
+    ``angle_sem_deg`` is the standard error of the mean angle: the seeds' sd over √seeds, or
+    for one seed the sectors' sd over √sectors."""
     particles = check_range("particles", particles, 20, 20000, integer=True)
     seeds = check_range("seeds", seeds, 1, 100, integer=True)
     seed = check_range("seed", seed, 0, 2**32 - 1, integer=True)
-    mat = coal(youngs_modulus)
+    coal = load_coal(coal) if isinstance(coal, str) else coal
+    scale = check_range("scale", scale, 1e-3, 0.2)
+    mat = _common.coal(youngs_modulus)
     lift_speed = check_range("lift_speed", lift_speed, 1e-3, 2.0)
     if cylinder_radius is not None:
         cylinder_radius = check_range("cylinder_radius", cylinder_radius, 0.03, 5.0)
@@ -199,12 +232,12 @@ def run_repose(particles: int = 500, seeds: int = 3, youngs_modulus: float = DEF
     try:
         for k in range(seeds):
             heaps.append(build_heap(particles, seed + k, mat.youngs_modulus, lift_speed, cylinder_radius,
-                                    dt_fraction))
+                                    dt_fraction, coal, scale))
     finally:
         numba.set_num_threads(before)
     for k, h in enumerate(heaps):
         s = seed + k
-        m = measure_repose_angle(h["positions"], h["radii"], sectors=sectors, base_layer=BASE_LAYER)
+        m = measure_repose_angle(h["positions"], h["radii"], sectors=sectors, base_layer=2.0 * scale)
         h.update(measure=m, seed=s)
         rows.append({"seed": s, "angle_deg": m["angle_deg"], "sector_std_deg": m["sector_std_deg"],
                      "pooled_angle_deg": m["pooled_angle_deg"], "heap_height_m": m["height"],
@@ -214,15 +247,20 @@ def run_repose(particles: int = 500, seeds: int = 3, youngs_modulus: float = DEF
                      "wall_time_s": h["wall_time_s"]})
     table = pd.DataFrame(rows)
     ang = table["angle_deg"].to_numpy()
+    sd = float(np.nanstd(ang, ddof=1)) if seeds > 1 else 0.0
+    sem = sd / math.sqrt(seeds) if seeds > 1 else float(table["sector_std_deg"].iloc[0]) / math.sqrt(sectors)
     summary = {
-        "test": "repose (lifted cylinder)", "particles": particles, "shape": "pyramid",
+        "test": "repose (lifted cylinder)", "particles": particles, "coal": coal.name, "shape": coal.shape,
+        "scale_m": scale, "radius_spread": coal.radius_spread if coal.shape == "sphere" else 0.0,
+        "rolling_model": coal.rolling_model, "coal_coal": dataclasses.asdict(coal.coal_coal),
+        "coal_steel": dataclasses.asdict(coal.coal_steel),
         "seeds": [int(s) for s in table["seed"]],
-        "angle_deg": float(np.nanmean(ang)), "angle_std_deg": float(np.nanstd(ang, ddof=1)) if seeds > 1 else 0.0,
+        "angle_deg": float(np.nanmean(ang)), "angle_std_deg": sd, "angle_sem_deg": sem,
         "angles_deg": ang.tolist(), "seed_experiment_deg": SEED_EXPERIMENT_DEG,
         "youngs_modulus_coal_Pa": mat.youngs_modulus, "dt_fraction_of_rayleigh": dt_fraction,
         "dt_s": heaps[0]["dt"], "threads": threads, "lift_speed_m_s": lift_speed, "cylinder_radius_m": heaps[0]["cylinder_radius"],
         "measurement": f"{sectors} sectors, highest sphere per radial bin, line fit between 20% and 80% of the "
-                       f"heap height above one lump layer ({BASE_LAYER} m)",
+                       f"heap height above one particle layer ({2.0 * scale:g} m)",
         "wall_time_s": time.perf_counter() - t0,
     }
     d = out_dir(out)
@@ -256,7 +294,8 @@ def _plot(path, heaps, summary) -> None:
     ax.set_xlim(0, float(rho_all.max()) * mm * 1.02)
     ax.set_ylim(0, m["height"] * mm * 1.6)
     ax.set_aspect("equal", adjustable="box")
-    ax.set_title(f"Heap profile, seed {h['seed']}: {summary['particles']} pyramid lumps, "
+    ax.set_title(f"Heap profile, seed {h['seed']}: {summary['particles']} × {summary['shape']} "
+                 f"({summary['coal']}, {summary['rolling_model']} rolling), "
                  f"E = {summary['youngs_modulus_coal_Pa']:.3g} Pa", fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
     seeds = summary["seeds"]

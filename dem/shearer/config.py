@@ -196,12 +196,16 @@ class MetricsConfig:
 
 @dataclass(frozen=True)
 class CoalConfig:
-    """Coal particles (DESIGN §3.1): material and size.
+    """Coal particles (DESIGN §3.1): material, size and the named coal whose contact coefficients
+    and rolling law they take (``model``, :mod:`dem.coals`; default ``coal-calibrated``, the
+    coal whose heap `drumopt calibrate fit` matched to the source study's 37.8°). The named
+    coal's particle shape must be ``shape``.
 
     ``youngs_modulus`` is the *reduced* stiffness of DEM practice (the seed's coal is
     4.25 GPa): 1e8 Pa makes the time step ~6.5x longer, and the metrics here are about
     particle transport, not contact stresses. It is reported in every summary."""
 
+    model: str = "table1-epsd2"  # named coal (dem.coals): rolling law and friction pairs, calibrated to the heap
     shape: str = "sphere"  # particle shape ("sphere"; clumps: see dem.clumps once available)
     radius: float = 0.015  # volume-equivalent radius of a lump, m
     radius_spread: float = 0.10  # radii uniform in radius × (1 ± spread)
@@ -597,6 +601,13 @@ def validate(cfg: ShearerConfig) -> None:
     if cfg.coal.shape != "sphere":
         errors.append(f"coal.shape must be 'sphere' (got {cfg.coal.shape!r}); clump-shaped coal is not "
                       f"wired into the scenario yet")
+    from ..coals import coal_names, load_coal
+
+    if cfg.coal.model not in coal_names():
+        errors.append(f"coal.model must be a named coal: one of {', '.join(coal_names())} (got {cfg.coal.model!r})")
+    elif load_coal(cfg.coal.model).shape != cfg.coal.shape:
+        errors.append(f"coal.model {cfg.coal.model!r} is calibrated for {load_coal(cfg.coal.model).shape} particles, "
+                      f"but coal.shape is {cfg.coal.shape!r}")
     if cfg.loading_mode not in LOADING_MODES:
         errors.append(f"loading_mode must be one of {', '.join(LOADING_MODES)}, got {cfg.loading_mode!r}")
     for key, (lo, hi, lo_inc, hi_inc) in _RANGES.items():

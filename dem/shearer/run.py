@@ -82,6 +82,7 @@ def _rotate_about_y(v: np.ndarray, center: np.ndarray, phi: float) -> np.ndarray
 
 def _build(cfg: ShearerConfig, seed: int):
     """The Simulation with scene and wall, and the wall's bookkeeping."""
+    from ..coals import load_coal
     from ..materials import Material
     from ..simulation import Simulation
 
@@ -89,8 +90,11 @@ def _build(cfg: ShearerConfig, seed: int):
     phase = float(rng.uniform(0.0, 2.0 * math.pi / cfg.drum.n_vanes))
     scene = build_scene(cfg)
     c = cfg.coal
-    sim = Simulation(gravity=(0.0, 0.0, -9.81), dt_fraction=cfg.run.dt_fraction, rolling_model="epsd2", seed=seed)
+    coal = load_coal(c.model)
+    sim = Simulation(gravity=(0.0, 0.0, -9.81), dt_fraction=cfg.run.dt_fraction, rolling_model=coal.rolling_model,
+                     seed=seed)
     sim.add_material(Material("coal", density=c.density, youngs_modulus=c.youngs_modulus, poisson_ratio=c.poisson_ratio))
+    coal.apply(sim)
     pos, rad, pinfo = coal_wall.packing(cfg, seed % N_PACKINGS)
     keep = ~coal_wall.pocket_mask(cfg, pos, rad)
     pos, rad = pos[keep], rad[keep]
@@ -114,7 +118,10 @@ def _build(cfg: ShearerConfig, seed: int):
     lo, hi = cfg.coal_wall_bounds
     sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal")
     sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(rad.max())), normal=(0.0, 0.0, -1.0), material="steel")
-    info = {"drum_start_phase_deg": math.degrees(phase), "packing": {k: v for k, v in pinfo.items() if k != "key"},
+    info = {"coal": {"model": coal.name, "shape": coal.shape, "rolling_model": coal.rolling_model,
+                     "coal_coal": dataclasses.asdict(coal.coal_coal), "coal_steel": dataclasses.asdict(coal.coal_steel),
+                     "repose_angle_deg": coal.calibration.get("angle_deg")},
+            "drum_start_phase_deg": math.degrees(phase), "packing": {k: v for k, v in pinfo.items() if k != "key"},
             "packing_seed": seed % N_PACKINGS, "n_bonds": n_bonds, "pocket_removed": int((~keep).sum())}
     return sim, info
 

@@ -16,6 +16,7 @@ Tolerances and why:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -25,6 +26,7 @@ import pytest
 from dem.calibration import measure_repose_angle, realised_restitution, run_rebound, run_sliding
 from dem.calibration.rebound import drop, fit_exponential
 from dem.calibration.repose import run_repose
+from dem.coals import load_coal
 from dem.calibration.sliding import tip_angle
 from dem.materials import COAL_STEEL
 from studies.cli import main
@@ -138,10 +140,17 @@ def test_measurement_rejects_bad_options():
         measure_repose_angle(pos, rad, sectors=0)
 
 
-def test_small_heap_has_a_plausible_angle():
-    r = run_repose(particles=120, seeds=1, youngs_modulus=1e7, lift_speed=0.2)
-    a = r["summary"]["angle_deg"]
-    assert 10.0 <= a <= 50.0, a
+@pytest.mark.parametrize("shape", ["sphere", "pyramid"])
+def test_small_heap_has_a_plausible_angle(shape):
+    """A small heap of the Table 1 coal (EDEM rolling) as spheres and as pyramid lumps stands at
+    a plausible angle and comes to rest (EDEM's law leaves a kinetic-energy floor of ~1e-7 J per
+    particle, docs/rolling.md)."""
+    coal = dataclasses.replace(load_coal("table1"), name="t", shape=shape)
+    r = run_repose(particles=120, seeds=1, youngs_modulus=1e7, lift_speed=0.2, coal=coal)
+    s = r["summary"]
+    assert 10.0 <= s["angle_deg"] <= 50.0, s["angle_deg"]
+    assert s["shape"] == shape and s["rolling_model"] == "edem"
+    assert 0 < s["angle_sem_deg"] < 10
     assert r["table"]["final_ke_per_lump_J"].iloc[0] < 1e-6
 
 
@@ -154,9 +163,15 @@ def test_repose_rejects_bad_options(kwargs, name):
 
 
 @pytest.mark.slow
-def test_repose_default_run_is_near_the_seed_experiment():
+def test_repose_of_the_shearer_coal_is_the_source_study_angle():
+    """The Done-when of the coal calibration: `drumopt calibrate repose` on its defaults (the
+    shearer's coal, 2000 particles, E = 1e8 Pa, seeds 0-2) gives 37.8° ± 3° (the seeds' mean).
+    The calibration (`drumopt calibrate fit`) used other seeds, so this is a fresh check."""
+    from dem.shearer.config import CoalConfig
+
     r = run_repose()
-    assert 15.0 <= r["summary"]["angle_deg"] <= 45.0
+    assert r["summary"]["coal"] == CoalConfig().model
+    assert abs(r["summary"]["angle_deg"] - 37.8) <= 3.0, r["summary"]
 
 
 # --------------------------------------------------------------------------- CLI
