@@ -12,11 +12,13 @@ What a DEM practitioner does by hand, with this project's own surrogate and opti
    the angle, ``tol`` the tolerance, d the distance from the base coal's values in units of the
    box (the heap angle alone does not pin two parameters down; among the pairs that give the
    angle, the one nearest the source study's values is kept), ``w`` = ``prior_weight``.
-4. **Tell.** That point is heaped (a new seed), joins the data, the surrogate is refitted;
-   the loop stops when the asked point is predicted within ``tol/2`` of the target with
-   s < ``tol/2``, or after ``rounds``.
-5. **Confirm.** ``seeds`` fresh heaps at the chosen point; the calibration holds when their mean
-   is within ``tol`` of the target. The result is a named :class:`dem.coals.CoalModel`.
+4. **Tell.** That point is heaped (a new seed), joins the data, the surrogate is refitted —
+   except when the asked point is predicted within ``tol/2`` of the target with s < ``tol/2``
+   (or in the last of ``rounds``): then it is confirmed instead.
+5. **Confirm.** ``seeds`` fresh heaps at the asked point; the calibration holds when their mean
+   is within ``tol`` of the target. If not, the confirmation heaps join the data — replicates,
+   from which the surrogate learns the seed-to-seed scatter that single heaps cannot show — and
+   the loop goes on. The result is a named :class:`dem.coals.CoalModel`.
 
 The coal–steel pair is not fitted: its sliding friction is what the sliding test measures
 (``drumopt calibrate sliding`` reproduces it) and the heap stands on one particle layer, not
@@ -45,6 +47,8 @@ from dem.coals import CoalModel, load_coal, save_coal
 from studies.cache import RunCache, atomic_write_text, code_version, run_key
 
 __all__ = ["fit_coal", "repose_evaluator", "DEFAULT_BOUNDS"]
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
 
 DEFAULT_BOUNDS = {"mu_s": (0.3, 1.0), "mu_r": (0.05, 0.8)}
 TARGET_DEG = 37.8  # the source study's measured angle of repose
@@ -233,6 +237,9 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
     history = []
     model = None
     ask = None
+    conf: list[dict[str, Any]] = []
+    ok = False
+    mean = sd = math.nan
     for rnd in range(rounds + 1):
         df = pd.DataFrame(rows)
         model = _fit(df, bounds, seed)
@@ -244,21 +251,28 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
         say(f"  round {rnd}: ask mu_s = {ask['mu_s']:.3f}, mu_r = {ask['mu_r']:.3f}: predicted {m:.2f} ± {s:.2f} deg "
             f"({len(rows)} heaps)")
         if abs(m - target) < 0.5 * tolerance and s < 0.5 * tolerance or rnd == rounds:
-            break
+            # confirm with fresh seeds; if it fails, the replicates join the data (they also teach
+            # the surrogate the seed-to-seed scatter) and the search goes on
+            conf = run([dict(ask, seed=next_seed + k) for k in range(seeds)])
+            next_seed += seeds
+            ang = np.array([r["angle_deg"] for r in conf], float)
+            mean = float(np.nanmean(ang))
+            sd = float(np.nanstd(ang, ddof=1)) if seeds > 1 else 0.0
+            ok = bool(abs(mean - target) <= tolerance)
+            history[-1].update(confirmed_deg=mean, confirmed_std_deg=sd, confirmed=ok)
+            say(f"  confirm at mu_s = {ask['mu_s']:.3f}, mu_r = {ask['mu_r']:.3f}: {mean:.2f} ± {sd:.2f} deg over "
+                f"{seeds} seeds (target {target} ± {tolerance}): {'confirmed' if ok else 'NOT confirmed'}")
+            for r in conf:
+                r["stage"] = f"confirm {rnd}"
+            if ok or rnd == rounds:
+                break
+            rows += conf
+            continue
         new = run([dict(ask, seed=next_seed)])
         next_seed += 1
         for r in new:
             r["stage"] = f"round {rnd}"
         rows += new
-    conf = run([dict(ask, seed=next_seed + k) for k in range(seeds)])
-    for r in conf:
-        r["stage"] = "confirm"
-    ang = np.array([r["angle_deg"] for r in conf], float)
-    mean = float(np.nanmean(ang))
-    sd = float(np.nanstd(ang, ddof=1)) if seeds > 1 else 0.0
-    ok = bool(abs(mean - target) <= tolerance)
-    say(f"  confirm at mu_s = {ask['mu_s']:.3f}, mu_r = {ask['mu_r']:.3f}: {mean:.2f} ± {sd:.2f} deg over {seeds} seeds "
-        f"(target {target} ± {tolerance}): {'confirmed' if ok else 'NOT confirmed'}")
     calib = {"test": "repose (lifted cylinder)", "target_deg": target, "tolerance_deg": tolerance,
              "angle_deg": mean, "angle_std_deg": sd, "angles_deg": ang.tolist(),
              "seeds": [int(r["seed"]) for r in conf], "confirmed": ok, "particles": particles,

@@ -43,13 +43,14 @@ import pandas as pd
 
 from ..clumps import named_shape
 from ..coals import CoalModel, load_coal
+from ..shearer.config import CoalConfig
 from ..simulation import Simulation
 from . import _common
 from ._common import check_range, figure, out_dir, write_json
 
 SEED_EXPERIMENT_DEG = 37.8
 DEFAULT_YOUNGS_MODULUS = 1e8  # Pa: the shearer runs' reduced stiffness (ShearerConfig.coal.youngs_modulus)
-DEFAULT_COAL = "table1"
+DEFAULT_COAL = CoalConfig.model  # the shearer's coal: the one the calibration must hold for
 DEFAULT_PARTICLES = 2000
 SCALE = 0.015  # m, volume-equivalent radius of a lump
 BASE_LAYER = 2 * SCALE  # m: the tops of a single layer of lumps on the plate (the run-out skirt)

@@ -205,7 +205,7 @@ class CoalConfig:
     4.25 GPa): 1e8 Pa makes the time step ~6.5x longer, and the metrics here are about
     particle transport, not contact stresses. It is reported in every summary."""
 
-    model: str = "table1-epsd2"  # named coal (dem.coals): rolling law and friction pairs, calibrated to the heap
+    model: str = "coal-calibrated"  # named coal (dem.coals): rolling law and friction pairs, calibrated to the heap
     shape: str = "sphere"  # particle shape ("sphere"; clumps: see dem.clumps once available)
     radius: float = 0.015  # volume-equivalent radius of a lump, m
     radius_spread: float = 0.10  # radii uniform in radius × (1 ± spread)
