@@ -10,10 +10,16 @@ stiffness per unit area kn, ks (N/m³):
 (the shear force and bending moment are rotated onto the current bond plane each step, as
 the Hertz–Mindlin tangential spring is). The bond breaks, for ever, when
 
-    σ = −Fn/A + |Mt| R_B / I > σc      or      τ = |Ft|/A + |Mn| R_B / J > τc
+    σ = −Fn/A + |Mt| R_B / I > σc      (tension)
+    σ_comp = Fn/A + |Mt| R_B / I > σcc (compression; the source study's bonding model breaks
+                                        "if the tensile or compression stress" exceeds its strength)
+    τ = |Ft|/A + |Mn| R_B / J > τc     (shear)
 
-(Fn > 0 in compression). A bonded pair does not also feel the Hertz contact; once broken it
-does. An optional viscous damping (ratio ζ of the critical damping of the bond's normal and
+(Fn > 0 in compression). As in Potyondy & Cundall's parallel bond, the Hertz–Mindlin contact
+acts **in parallel** with an intact bond whenever the two spheres overlap (the pair kernel adds
+both), so a pick that drives one particle into its bonded neighbour meets the contact
+stiffness as well as the bond's; once the bond is broken the contact alone acts. An optional
+viscous damping (ratio ζ of the critical damping of the bond's normal and
 shear springs, default 0 as in Potyondy & Cundall) acts on the relative velocity.
 
 Data: :class:`dem.state.Bonds` (bonds sorted by (i, j) with i < j, a CSR ``ptr`` over i);
@@ -30,14 +36,15 @@ from numba import njit
 from .contact import FASTMATH, onto_plane
 
 # columns of Bonds.params
-B_RADIUS, B_KN, B_KS, B_SIGMA, B_TAU, B_ZETA = 0, 1, 2, 3, 4, 5
-N_PARAMS = 6
+B_RADIUS, B_KN, B_KS, B_SIGMA, B_TAU, B_ZETA, B_SIGMA_C = 0, 1, 2, 3, 4, 5, 6
+N_PARAMS = 7
 # columns of Bonds.state: Fn (N, > 0 compressive), Ft (3, N, on i), Mn (N m, twist on i),
 # Mt (3, N m, bending on i)
 N_STATE = 8
 BROKEN_INTACT = 0
 BROKEN_STRESS = 1
 BROKEN_SEPARATED = 2  # the two particles drifted beyond the neighbour-list reach while bonded
+BROKEN_COMPRESSION = 3  # crushed: σ_comp > σcc
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -74,10 +81,13 @@ def bond_force(b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, params, state, 
     mtz -= kn * inertia * wtz * dt
     ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
     mt = math.sqrt(mtx * mtx + mty * mty + mtz * mtz)
-    sigma = -fn / area + mt * rb / inertia
+    bend = mt * rb / inertia
+    sigma = -fn / area + bend
     tau = ft / area + abs(mn) * rb / polar
-    if sigma > params[b, B_SIGMA] or tau > params[b, B_TAU]:
-        broken[b] = BROKEN_STRESS
+    crushed = fn / area + bend > params[b, B_SIGMA_C]
+    if sigma > params[b, B_SIGMA] or tau > params[b, B_TAU] or crushed:
+        broken[b] = BROKEN_COMPRESSION if crushed and not (sigma > params[b, B_SIGMA] or tau > params[b, B_TAU]) \
+            else BROKEN_STRESS
         for k in range(N_STATE):
             state[b, k] = 0.0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0

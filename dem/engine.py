@@ -99,8 +99,9 @@ def pair_forces(p, pl, active, bonds, cpos, table, rolling_model, dt, fsum, reco
     the buffer ``pl.pj`` (force on i, so −that on j, and torque on j), gathered by
     :func:`particle_forces`. The numbers depend on the blocks, which depend on the free
     particles only, not on the thread count. With ``record`` each touching pair's force on i is
-    also stored in ``pl.fpair`` (for :meth:`dem.Simulation.contacts`). A bond that fails in
-    this step leaves its pair to the contact law from this step on. ``cpos`` (C, 3): the clumps'
+    also stored in ``pl.fpair`` (for :meth:`dem.Simulation.contacts`). An intact bond acts in
+    parallel with the contact law while its spheres overlap (:mod:`dem.bonds`); a bond that fails
+    in this step leaves its pair to the contact law from this step on. ``cpos`` (C, 3): the clumps'
     centres of mass (m), the lever arms of the ``edem`` rolling law (:mod:`dem.contact`).
     """
     # Arrays are taken out of the namedtuples before the parallel loop: numba loses writes
@@ -164,31 +165,49 @@ def pair_forces(p, pl, active, bonds, cpos, table, rolling_model, dt, fsum, reco
                 wx = omega[i, 0] - omega[j, 0]
                 wy = omega[i, 1] - omega[j, 1]
                 wz = omega[i, 2] - omega[j, 2]
+                fx = fy = fz = ftx = fty = ftz = mx = my = mz = 0.0
                 if bonded:
                     ok, fx, fy, fz, ftx, fty, ftz, mx, my, mz = bond_force(
                         b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, bparams, bstate, broken)
                     if not ok and delta <= 0.0:  # broke, and the two do not touch
                         touch[q] = 0
+                        _clear_row(hist, q)
                         if j >= hi:
                             _clear_row(pj, slot[q])
                         continue
                     bonded = ok
-                if not bonded:
+                    if bonded and delta <= 0.0:
+                        _clear_row(hist, q)  # bonded and apart: no contact, no contact history
+                mjx, mjy, mjz = -mx, -my, -mz
+                if not bonded or delta > 0.0:
+                    # the contact law; for an intact bond in parallel with it (Potyondy & Cundall)
                     ti = mtype[i]
                     tj = mtype[j]
-                    fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
+                    cfx, cfy, cfz, cftx, cfty, cftz, cmx, cmy, cmz, fn = hertz_mindlin(
                         delta, nx, ny, nz, vx, vy, vz, wx, wy, wz,
                         ri * radius[j] / rs, m_eff, table[ti, tj, P_ESTAR], table[ti, tj, P_GSTAR],
                         table[ti, tj, P_BETA], table[ti, tj, P_MUS], table[ti, tj, P_MUR], rolling_model, dt, hist, q)
-                mjx, mjy, mjz = -mx, -my, -mz
-                if edem and not bonded:
-                    # per body, about its own centre of mass, from its own spin (dem.contact)
-                    px, py, pz = xi - ai * nx, yi - ai * ny, zi - ai * nz
-                    mu_r = table[mtype[i], mtype[j], P_MUR]
-                    mx, my, mz = edem_rolling_torque(mu_r, fn, body_lever(i, px, py, pz, clump, cpos, ai),
-                                                     omega[i, 0], omega[i, 1], omega[i, 2])
-                    mjx, mjy, mjz = edem_rolling_torque(mu_r, fn, body_lever(j, px, py, pz, clump, cpos, aj),
-                                                        omega[j, 0], omega[j, 1], omega[j, 2])
+                    cmjx, cmjy, cmjz = -cmx, -cmy, -cmz
+                    if edem:
+                        # per body, about its own centre of mass, from its own spin (dem.contact)
+                        px, py, pz = xi - ai * nx, yi - ai * ny, zi - ai * nz
+                        mu_r = table[ti, tj, P_MUR]
+                        cmx, cmy, cmz = edem_rolling_torque(mu_r, fn, body_lever(i, px, py, pz, clump, cpos, ai),
+                                                            omega[i, 0], omega[i, 1], omega[i, 2])
+                        cmjx, cmjy, cmjz = edem_rolling_torque(mu_r, fn, body_lever(j, px, py, pz, clump, cpos, aj),
+                                                               omega[j, 0], omega[j, 1], omega[j, 2])
+                    fx += cfx
+                    fy += cfy
+                    fz += cfz
+                    ftx += cftx
+                    fty += cfty
+                    ftz += cftz
+                    mx += cmx
+                    my += cmy
+                    mz += cmz
+                    mjx += cmjx
+                    mjy += cmjy
+                    mjz += cmjz
                 if record:
                     fpair[q, 0] = fx
                     fpair[q, 1] = fy

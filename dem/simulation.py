@@ -261,12 +261,14 @@ class Simulation:
     def add_bonds(self, ids=None, *, normal_strength: float, shear_strength: float, gap: float | None = None,
                   radius_multiplier: float = 1.0, normal_stiffness: float | None = None,
                   shear_stiffness: float | None = None, damping: float = 0.0,
-                  modulus: float | None = None) -> int:
+                  modulus: float | None = None, compressive_strength: float | None = None) -> int:
         """Glue with parallel bonds (:mod:`dem.bonds`) every pair among ``ids`` (default: all
         particles) whose surfaces are closer than ``gap`` (m; default 0.1 × the smallest radius,
         at most the Verlet skin); returns the number of new bonds.
 
-        ``normal_strength`` σc and ``shear_strength`` τc (Pa); bond radius λ·min(R1, R2) with
+        ``normal_strength`` σc (tension), ``shear_strength`` τc and ``compressive_strength`` σcc
+        (Pa; default 10 σc, the ratio of uniaxial compressive to tensile strength typical of coal
+        and rock); bond radius λ·min(R1, R2) with
         λ = ``radius_multiplier``; stiffness per unit area (N/m³): ``normal_stiffness`` kn,
         default Ē/(R1 + R2) with the bond modulus Ē = ``modulus`` (Pa; default the mean Young's
         modulus of the two materials: PFC's convention), ``shear_stiffness`` ks, default
@@ -276,7 +278,10 @@ class Simulation:
         n = self.n_particles
         if n == 0:
             raise ValueError("no particles to bond: call add_spheres first")
-        for name, v in (("normal_strength", normal_strength), ("shear_strength", shear_strength)):
+        if compressive_strength is None:
+            compressive_strength = 10.0 * normal_strength if math.isfinite(normal_strength) else normal_strength
+        for name, v in (("normal_strength", normal_strength), ("shear_strength", shear_strength),
+                        ("compressive_strength", compressive_strength)):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive stress in Pa (got {v!r})")
         if not (math.isfinite(radius_multiplier) and 0 < radius_multiplier <= 1.0):
@@ -317,7 +322,8 @@ class Simulation:
               else np.full(i.size, float(shear_stiffness)))
         rb, _, _ = bondlib.bond_geometry(p.radius, i, j, radius_multiplier)
         params = np.column_stack([rb, kn, ks, np.full(i.size, float(normal_strength)),
-                                  np.full(i.size, float(shear_strength)), np.full(i.size, float(damping))])
+                                  np.full(i.size, float(shear_strength)), np.full(i.size, float(damping)),
+                                  np.full(i.size, float(compressive_strength))])
         bi, bj = np.concatenate([old.i, i]), np.concatenate([old.j, j])
         order = np.lexsort((bj, bi))
         ptr = np.zeros(n + 1, np.int64)
@@ -882,12 +888,72 @@ class Simulation:
         if status != engine.STATUS_OK:
             raise SimulationError(self._instability_message(ovl))
 
+    def _wall_label(self, obj: int) -> str:
+        """Name of wall object ``obj`` of the kernels (planes, then cylinders, then meshes)."""
+        kinds = [[w for w in self.walls if isinstance(w, t)] for t in (Plane, Cylinder, Mesh)]
+        for kind, ws in zip(("plane", "cylinder", "mesh"), kinds):
+            if obj < len(ws):
+                return ws[obj].name if kind == "mesh" else f"{kind} {obj}"
+            obj -= len(ws)
+        return f"wall {obj}"
+
+    def overlap_diagnosis(self, i: int, overlap: float = 0.0) -> dict:
+        """What particle ``i`` touches and whether an impact can explain its overlap.
+
+        Returns ``overlap`` (largest overlap over its radius: with its neighbours, or ``overlap``
+        if that is larger, e.g. the overlap check's value, which includes walls), ``speed`` (m/s), ``walls`` (names of
+        the walls it touches), ``held`` / ``bonded`` / ``free`` (numbers of touching held, intactly
+        bonded and other neighbours), ``approach_speed`` (m/s: its speed plus the fastest surface
+        speed of a wall it touches), ``impact_overlap`` (overlap over radius that a head-on Hertz
+        impact at that speed on a rigid wall would reach, δ = (15 m v² / (16 E* √R))^(2/5)),
+        ``step_overlap`` (how far, over its radius, it approaches in one time step) and ``kind``:
+        ``"jam"`` when the impact overlap is less than half the overlap and one step less than a
+        tenth of it — the particle is being driven slowly into its neighbours or walls, not
+        bouncing — else ``"impact"`` (a time step too large for the stiffness or speed)."""
+        p = self._p
+        n = self.n_particles
+        x, r = p.pos[i], float(p.radius[i])
+        d = np.linalg.norm(p.pos - x, axis=1)
+        touch = (d < p.radius + r) & (np.arange(n) != i)
+        if p.clump[i] >= 0:
+            touch &= p.clump != p.clump[i]
+        ovl_pair = float(((p.radius + r - d)[touch] / np.minimum(p.radius[touch], r)).max()) if touch.any() else 0.0
+        b = self._bonds
+        intact = b.broken == bondlib.BROKEN_INTACT
+        partners = np.concatenate([b.j[(b.i == i) & intact], b.i[(b.j == i) & intact]])
+        bonded = np.zeros(n, bool)
+        bonded[partners] = True
+        slots = self._slots[0]
+        objs = [int(slots.obj[k * n + i]) for k in range(int(slots.count[i]))]
+        walls = sorted({self._wall_label(o) for o in objs})
+        wall_speed = 0.0
+        if objs:
+            for w in self.walls:
+                rot, c = w.motion.transform(self._time)
+                v = w.motion.velocity + np.cross(w.motion.angular_velocity, x - c)
+                wall_speed = max(wall_speed, float(np.linalg.norm(v)))
+        speed = float(np.linalg.norm(p.vel[i]))
+        v_app = speed + wall_speed
+        coal = self.materials[self.materials.names[int(p.mtype[i])]]
+        e_star = coal.youngs_modulus / (1.0 - coal.poisson_ratio**2)  # against a rigid wall: the softest case
+        m = float(p.mass[i])
+        impact = (15.0 * m * v_app**2 / (16.0 * e_star * math.sqrt(r))) ** 0.4 / r
+        step = v_app * self.dt / r
+        ovl = max(ovl_pair, float(overlap))
+        jam = impact < 0.5 * ovl and step < 0.1 * ovl
+        return {"particle": int(i), "overlap": ovl, "speed": speed, "walls": walls,
+                "held": int((touch & (p.frozen > 0)).sum()), "bonded": int((touch & bonded).sum()),
+                "free": int((touch & (p.frozen == 0) & ~bonded).sum()), "approach_speed": v_app,
+                "impact_overlap": impact, "step_overlap": step, "kind": "jam" if jam else "impact"}
+
     def _instability_message(self, danger: np.ndarray) -> str:
         p, lim = self._p, self._limits
         d = np.where(np.isnan(danger), np.inf, danger)
         i = int(np.argmax(d))
         x, v = p.pos[i], p.vel[i]
         speed = float(np.linalg.norm(v))
+        knob = (f"Likely cause: the time step is too large for the contact stiffness or impact speed — reduce "
+                f"dt_fraction (now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             what = f"particle {i} has NaN/infinite position or velocity"
         elif np.any(x < lim[2:5]) or np.any(x > lim[5:8]):
@@ -898,9 +964,19 @@ class Simulation:
         else:
             what = (f"particle {i} at {np.round(x, 4).tolist()} m overlaps by {danger[i] * lim[0]:.3g} × its radius "
                     f"(limit {lim[0]})")
-        return (f"unstable run at t = {self._time:.6g} s (step {self._steps}): {what}. Likely cause: the time "
-                f"step is too large for the contact stiffness or impact speed — reduce dt_fraction "
-                f"(now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")
+            g = self.overlap_diagnosis(i, float(danger[i] * lim[0]))
+            touches = ", ".join([*(f"wall '{w}'" for w in g["walls"]),
+                                 *(f"{g[k]} {k} particle{'s' if g[k] != 1 else ''}" for k in ("held", "bonded", "free")
+                                   if g[k])]) or "nothing"
+            what += f"; it touches {touches}"
+            if g["kind"] == "jam":
+                knob = (f"This is a kinematic jam, not a time-step problem: an impact at its approach speed "
+                        f"({g['approach_speed']:.3g} m/s) would overlap only {g['impact_overlap']:.2g} × its radius, so "
+                        f"it is being driven into what it touches (a moving wall against fixed walls or held "
+                        f"particles, or a gap narrower than the particle). Widen the clearance, let held particles "
+                        f"near moving parts go free, or treat such particles as crushed (the shearer scenario does); "
+                        f"a smaller dt_fraction will not help.")
+        return f"unstable run at t = {self._time:.6g} s (step {self._steps}): {what}. {knob}"
 
     # ------------------------------------------------------------------ output
     def write_vtk(self, directory: str | os.PathLike, fields: dict[str, np.ndarray] | None = None) -> Path:

@@ -146,6 +146,7 @@ def add_bonds(sim, cfg: ShearerConfig) -> int:
     (bond modulus ``modulus_ratio`` × the coal's E); returns the number of bonds."""
     b = cfg.bonds
     return sim.add_bonds(normal_strength=b.normal_strength, shear_strength=b.shear_strength,
+                         compressive_strength=b.compressive_strength,
                          gap=b.gap * float(sim.radii.min()), radius_multiplier=b.radius_multiplier,
                          damping=b.damping, modulus=b.modulus_ratio * cfg.coal.youngs_modulus)
 

@@ -231,12 +231,16 @@ class BondsConfig:
     Gravity does not scale with E, so σc = 2.5e5 Pa (≈ 20 ρ g H at full scale): the intact
     wall stands (tested), and the strain at failure, 2.4e-3, is still a displacement of
     tens of µm for 16–30 mm lumps, far below the picks' reach. τc = 2σc (coal's cohesion is
-    about twice its tensile strength). The break displacement σc/kn does not depend on the
+    about twice its tensile strength). σcc = 10σc: coal's uniaxial compressive strength is about
+    ten times its tensile strength (as for most rock); a bond crushed past it breaks, as the
+    source study's bonding model does, and the contact law acts in parallel with every intact
+    bond whose spheres overlap (dem.bonds). The break displacement σc/kn does not depend on the
     bond radius; λ = 0.5 makes the bonded wall ~4x softer than λ = 1 (still as stiff as its
     particles' contacts) and doubles the bonds' stable step."""
 
     normal_strength: float = 2.5e5  # σc, Pa
     shear_strength: float = 5.0e5  # τc, Pa
+    compressive_strength: float = 2.5e6  # σcc, Pa: 10 σc, coal's ratio of compressive to tensile strength
     radius_multiplier: float = 0.5  # λ: bond radius λ·min(R1, R2)
     modulus_ratio: float = 1.0  # bond modulus Ē over the coal's Young's modulus
     gap: float = 0.1  # bond every pair closer than gap × the smallest radius
@@ -426,6 +430,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "coal.poisson_ratio": (0.0, 0.5, True, False),
     "bonds.normal_strength": (0.0, None, False, False),
     "bonds.shear_strength": (0.0, None, False, False),
+    "bonds.compressive_strength": (0.0, None, False, False),
     "bonds.radius_multiplier": (0.0, 1.0, False, True),
     "bonds.modulus_ratio": (0.0, 10.0, False, True),
     "bonds.gap": (0.0, 0.25, True, True),

@@ -127,15 +127,18 @@ def _build(cfg: ShearerConfig, seed: int):
 
 
 class _Crusher:
-    """Coal wedged between a pick and a fixed wall (floor, back of the seam) is crushed in
-    reality; a kinematic drum would drive such a particle ever deeper, and the run would stop
-    on the overlap check. A particle that fails that check *while touching a wall* (only the
-    overlap, not its speed or the domain) is taken out as crushed fines: frozen and parked
-    below the floor, its bonds dropped, its mass reported as ``crushed_mass``. Any other
-    instability, or more than ``limit`` crushed particles, still stops the run."""
+    """Coal wedged between a pick and a fixed wall (floor, back of the seam) or the held
+    (not yet woken) wall is crushed in reality; a kinematic drum would drive such a particle
+    ever deeper, and the run would stop on the overlap check. A particle that fails that check
+    (only the overlap, not its speed or the domain) *while touching a wall or a held particle*
+    is taken out as crushed fines: frozen and parked below the floor, its bonds dropped, its mass
+    reported as ``crushed_mass`` and each event in ``events`` (what it touched:
+    :meth:`dem.Simulation.overlap_diagnosis`). Any other instability, or more than ``limit``
+    crushed particles (1 % of the wall's particles, at least 20), still stops the run."""
 
     def __init__(self, sim, cfg: ShearerConfig, limit: int) -> None:
         self.ids: list[int] = []
+        self.events: list[dict[str, Any]] = []
         self.limit = limit
         self.pitch = 2.2 * float(sim.radii.max())
         self.x0 = cfg.coal_wall_bounds[0][0]
@@ -154,10 +157,13 @@ class _Crusher:
                 ok = (bad.size > 0 and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
                       and np.all(np.linalg.norm(vel, axis=1) <= lim[1])
                       and np.all(pos >= lim[2:5]) and np.all(pos <= lim[5:8])
-                      and np.all(sim.wall_contacts()[bad] > 0)
                       and len(self.ids) + bad.size <= self.limit)
                 if not ok:
                     raise
+                found = [sim.overlap_diagnosis(int(i), float(sim.danger[i] * lim[0])) for i in bad]
+                if not all(g["walls"] or g["held"] for g in found):
+                    raise
+                self.events.extend(dict(g, time=sim.time) for g in found)
                 k = len(self.ids) + np.arange(bad.size)
                 park = np.stack([self.x0 + (k % 64) * self.pitch, np.full(bad.size, self.y),
                                  -0.05 - (k // 64) * self.pitch], axis=1)
@@ -168,6 +174,17 @@ class _Crusher:
     @property
     def mask(self):
         return np.asarray(self.ids, dtype=np.int64)
+
+
+def _crush_report(crusher: _Crusher) -> dict[str, Any]:
+    """How many particles were crushed against what (walls by name, held particles)."""
+    ev = crusher.events
+    walls: dict[str, int] = {}
+    for g in ev:
+        for w in g["walls"]:
+            walls[w] = walls.get(w, 0) + 1
+    return {"n": len(ev), "against_held": sum(1 for g in ev if g["held"]), "against_walls": walls,
+            "limit": crusher.limit, "first_time": min((g["time"] for g in ev), default=None)}
 
 
 def _sample(sim, cfg: ShearerConfig, zones: metrics.Zones, origin: np.ndarray, bonds0: np.ndarray,
@@ -257,10 +274,20 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             if error is not None:
                 _write_json(out_dir / "error.json", {"error": f"{type(error).__name__}: {error}",
                                                      "time": sim.time, "seed": seed})
+                try:  # what was measured up to the stop, marked as such
+                    part = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info,
+                                    {"wall_time_s": time.perf_counter() - t_start, "build_s": t_build,
+                                     "first_chunk_s": startup_s or 0.0, "run_s": time.perf_counter() - t_run0})
+                    part.update(status="stopped", error=f"{type(error).__name__}: {error}",
+                                crush_events=_crush_report(crusher))
+                    _write_json(out_dir / "summary.json", part)
+                except Exception:  # noqa: BLE001 - never mask the run's own error
+                    pass
     wall = time.perf_counter() - t_start
     summary = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info,
                        {"wall_time_s": wall, "build_s": t_build, "first_chunk_s": startup_s or 0.0,
                         "run_s": time.perf_counter() - t_run0})
+    summary.update(status="finished", crush_events=_crush_report(crusher))
     if out_dir is not None:
         _write_json(out_dir / "summary.json", summary)
         _render(sim, cfg, exc, codes, out_dir / "final.png")

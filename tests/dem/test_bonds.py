@@ -4,7 +4,9 @@
 * a cantilever of bonded spheres under its own weight (quasi-static, smooth load ramp):
   tip deflection against Euler–Bernoulli for the same nodal loads, to 1 %;
 * a hanging bar breaks in tension when its top bond's stress reaches σc, to 2 %;
-* broken bonds never heal, bonded pairs skip the Hertz contact, and bad input is refused.
+* a bonded pair crushed axially breaks when its bond's compressive stress reaches σcc, under
+  the load the bond and the Hertz contact in parallel carry together, to 1 %;
+* broken bonds never heal, bonded pairs are not listed as contacts, and bad input is refused.
 """
 from __future__ import annotations
 
@@ -120,9 +122,41 @@ def test_hanging_bar_breaks_at_its_strength():
     assert sim.n_bonds == n - 2 and sim.bonds["broken"][0] == 1
 
 
-def test_bonded_pairs_skip_hertz_and_broken_bonds_make_contacts():
-    """A bonded pair pushed together is held by the bond (no Hertz contact listed); once
-    the bond fails under tension the pair is free, and touching again gives a contact."""
+def test_bonded_pair_crushed_axially_breaks_at_its_compressive_strength():
+    """A sphere bonded to a held one, pressed into it by a gravity ramped slowly along −x. Its
+    bond (kn = E/2R, A = πR²) and, in parallel, the Hertz contact (E*, R* = R/2) carry the load:
+    at an overlap u, m g = kn A u + 4/3 E* √R* u^1.5. The bond breaks in compression when
+    kn u = σcc, i.e. at m g = kn A u_b + 4/3 E* √R* u_b^1.5 with u_b = σcc/kn (u_b = 0.08 R
+    here, where the contact carries 9 % of the load: the bond alone would break 9 % earlier);
+    to 1 %, and the break is recorded as compressive (code 3)."""
+    sigma_cc = 4e6
+    sim = _sim()
+    sim.add_spheres([[0, 0, 0], [2 * R, 0, 0]], R, material="rock")
+    sim.add_bonds(normal_strength=1e9, shear_strength=1e9, compressive_strength=sigma_cc, damping=0.3)
+    sim.freeze([0])
+    kn = E / (2 * R)
+    area = math.pi * R**2
+    u_b = sigma_cc / kn
+    e_star = E / (2 * (1 - 0.25**2))
+    load_b = kn * area * u_b + 4.0 / 3.0 * e_star * math.sqrt(R / 2) * u_b**1.5
+    m = float(sim.masses[1])
+    g_break = load_b / m
+    gs = []
+    duration = 0.2
+    while sim.n_bonds == 1 and sim.time < duration:
+        g = 1.3 * g_break * min(sim.time / duration, 1.0)
+        sim.gravity[:] = (-g, 0.0, 0.0)
+        gs.append(g)
+        sim.run(duration=2e-5)
+    assert sim.n_bonds == 0 and sim.bonds["broken"][0] == 3
+    assert gs[-1] == pytest.approx(g_break, rel=0.01)
+    assert abs(gs[-1] / (sigma_cc * area / m) - 1) > 0.05  # not the bond-only load
+
+
+def test_bonded_pairs_are_not_listed_as_contacts_and_broken_bonds_make_contacts():
+    """A bonded pair pushed together is held by the bond and the contact in parallel (not listed
+    as a contact); once the bond fails under tension the pair is free, and touching again gives
+    a contact."""
     sim = _sim()
     sim.add_spheres([[0, 0, 0], [2 * R - 1e-5, 0, 0]], R, material="rock")
     sim.add_bonds(normal_strength=1e3, shear_strength=1e9)
@@ -170,6 +204,7 @@ def test_frozen_particles_do_not_move():
     (dict(normal_strength=1.0, shear_strength=1.0, modulus=0.0), "modulus"),
     (dict(normal_strength=1.0, shear_strength=1.0, modulus=1e8, normal_stiffness=1e9), "not both"),
     (dict(normal_strength=1.0, shear_strength=1.0, ids=[5]), "ids"),
+    (dict(normal_strength=1.0, shear_strength=1.0, compressive_strength=0.0), "compressive_strength"),
 ])
 def test_bad_bond_input(kw, match):
     sim = _sim()
