@@ -422,19 +422,20 @@ class Simulation:
         return self._p.frozen.astype(bool)
 
     def add_plane(self, point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material: str = "steel",
-                  velocity=None, angular_velocity=None, center=None) -> int:
-        """Add an infinite plane through ``point`` whose ``normal`` points into the domain."""
+                  velocity=None, angular_velocity=None, center=None, name: str = "") -> int:
+        """Add an infinite plane through ``point`` whose ``normal`` points into the domain
+        (``name`` labels it in diagnostics)."""
         self.materials.index(material)
         pt = vec3(point, "point")
         wall = Plane(pt, unit3(normal, "normal"), self.materials.index(material),
-                     Motion.make(pt if center is None else center, velocity, angular_velocity))
+                     Motion.make(pt if center is None else center, velocity, angular_velocity), str(name))
         return self._add_wall(wall)
 
     def add_cylinder(self, radius: float, point=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), inside: bool = True,
                      bounds: tuple[float, float] | None = None, material: str = "steel",
-                     velocity=None, angular_velocity=None, center=None) -> int:
+                     velocity=None, angular_velocity=None, center=None, name: str = "") -> int:
         """Add a cylinder (m) about ``axis`` through ``point``; particles ``inside`` or outside it.
-        ``bounds`` limits its axial extent (m, measured from ``point``)."""
+        ``bounds`` limits its axial extent (m, measured from ``point``); ``name`` labels it."""
         if not (math.isfinite(radius) and radius > 0):
             raise ValueError(f"cylinder radius must be positive in m (got {radius!r})")
         lo, hi = (-np.inf, np.inf) if bounds is None else (float(bounds[0]), float(bounds[1]))
@@ -443,7 +444,7 @@ class Simulation:
         pt = vec3(point, "point")
         wall = Cylinder(pt, unit3(axis, "axis"), float(radius), bool(inside), (lo, hi),
                         self.materials.index(material), Motion.make(pt if center is None else center,
-                                                                    velocity, angular_velocity))
+                                                                    velocity, angular_velocity), str(name))
         return self._add_wall(wall)
 
     def add_mesh(self, vertices, triangles=None, material: str = "steel", angular_velocity=None,
@@ -893,7 +894,7 @@ class Simulation:
         kinds = [[w for w in self.walls if isinstance(w, t)] for t in (Plane, Cylinder, Mesh)]
         for kind, ws in zip(("plane", "cylinder", "mesh"), kinds):
             if obj < len(ws):
-                return ws[obj].name if kind == "mesh" else f"{kind} {obj}"
+                return ws[obj].name or f"{kind} {obj}"
             obj -= len(ws)
         return f"wall {obj}"
 

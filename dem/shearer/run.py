@@ -105,7 +105,7 @@ def _build(cfg: ShearerConfig, seed: int):
     for part in scene.walls:
         m = part.motion
         if part.name == "floor":
-            sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=part.material)
+            sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=part.material, name="floor")
             continue
         if part.name == "roof":
             continue
@@ -116,8 +116,9 @@ def _build(cfg: ShearerConfig, seed: int):
     # the roof caps the face three particle diameters above the wall (a plane any lower
     # would trap particles between it and the pick tips)
     lo, hi = cfg.coal_wall_bounds
-    sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal")
-    sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(rad.max())), normal=(0.0, 0.0, -1.0), material="steel")
+    sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal", name="seam back")
+    sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(rad.max())), normal=(0.0, 0.0, -1.0), material="steel",
+                  name="roof")
     info = {"coal": {"model": coal.name, "shape": coal.shape, "rolling_model": coal.rolling_model,
                      "coal_coal": dataclasses.asdict(coal.coal_coal), "coal_steel": dataclasses.asdict(coal.coal_steel),
                      "repose_angle_deg": coal.calibration.get("angle_deg")},

@@ -64,6 +64,7 @@ class Plane:
     normal: np.ndarray
     material: int
     motion: Motion
+    name: str = ""
 
 
 @dataclass
@@ -78,6 +79,7 @@ class Cylinder:
     bounds: tuple[float, float]
     material: int
     motion: Motion
+    name: str = ""
 
 
 @dataclass
