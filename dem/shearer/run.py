@@ -131,8 +131,10 @@ class _Crusher:
     """Coal wedged between a pick and a fixed wall (floor, back of the seam) or the held
     (not yet woken) wall is crushed in reality; a kinematic drum would drive such a particle
     ever deeper, and the run would stop on the overlap check. A particle that fails that check
-    (only the overlap, not its speed or the domain) *while touching a wall or a held particle*
-    is taken out as crushed fines: frozen and parked below the floor, its bonds dropped, its mass
+    (only the overlap, not its speed or the domain) *while touching a wall or a held particle*,
+    or as a kinematic jam in a force chain of free particles (its overlap is far beyond what an
+    impact at its approach speed could make: :meth:`dem.Simulation.overlap_diagnosis`), is taken
+    out as crushed fines: frozen and parked below the floor, its bonds dropped, its mass
     reported as ``crushed_mass`` and each event in ``events`` (what it touched:
     :meth:`dem.Simulation.overlap_diagnosis`). Any other instability, or more than ``limit``
     crushed particles (1 % of the wall's particles, at least 20), still stops the run."""
@@ -162,7 +164,7 @@ class _Crusher:
                 if not ok:
                     raise
                 found = [sim.overlap_diagnosis(int(i), float(sim.danger[i] * lim[0])) for i in bad]
-                if not all(g["walls"] or g["held"] for g in found):
+                if not all(g["walls"] or g["held"] or g["kind"] == "jam" for g in found):
                     raise
                 self.events.extend(dict(g, time=sim.time) for g in found)
                 k = len(self.ids) + np.arange(bad.size)
@@ -178,13 +180,15 @@ class _Crusher:
 
 
 def _crush_report(crusher: _Crusher) -> dict[str, Any]:
-    """How many particles were crushed against what (walls by name, held particles)."""
+    """How many particles were crushed against what (walls by name, held particles, or in a
+    force chain of free particles only)."""
     ev = crusher.events
     walls: dict[str, int] = {}
     for g in ev:
         for w in g["walls"]:
             walls[w] = walls.get(w, 0) + 1
-    return {"n": len(ev), "against_held": sum(1 for g in ev if g["held"]), "against_walls": walls,
+    return {"n": len(ev), "against_held": sum(1 for g in ev if g["held"]),
+            "in_free_chains": sum(1 for g in ev if not g["held"] and not g["walls"]), "against_walls": walls,
             "limit": crusher.limit, "first_time": min((g["time"] for g in ev), default=None)}
 
 

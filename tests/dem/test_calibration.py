@@ -16,7 +16,6 @@ Tolerances and why:
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -26,7 +25,6 @@ import pytest
 from dem.calibration import measure_repose_angle, realised_restitution, run_rebound, run_sliding
 from dem.calibration.rebound import drop, fit_exponential
 from dem.calibration.repose import run_repose
-from dem.coals import load_coal
 from dem.calibration.sliding import tip_angle
 from dem.materials import COAL_STEEL
 from studies.cli import main
@@ -140,16 +138,16 @@ def test_measurement_rejects_bad_options():
         measure_repose_angle(pos, rad, sectors=0)
 
 
-@pytest.mark.parametrize("shape", ["sphere", "pyramid"])
-def test_small_heap_has_a_plausible_angle(shape):
-    """A small heap of the Table 1 coal (EDEM rolling) as spheres and as pyramid lumps stands at
-    a plausible angle and comes to rest (EDEM's law leaves a kinetic-energy floor of ~1e-7 J per
-    particle, docs/rolling.md)."""
-    coal = dataclasses.replace(load_coal("table1"), name="t", shape=shape)
-    r = run_repose(particles=120, seeds=1, youngs_modulus=1e7, lift_speed=0.2, coal=coal)
+@pytest.mark.parametrize("name,shape", [("coal-calibrated", "sphere"), ("table1-pyramid", "pyramid")])
+def test_small_heap_has_a_plausible_angle(name, shape):
+    """A small heap (300 particles, E = 1e7 Pa) of the shearer's coal (spheres) and of the Table 1
+    pyramid lumps (EDEM rolling both) stands at a plausible angle, with a finite uncertainty, and
+    comes to rest (EDEM's law leaves a kinetic-energy floor of ~1e-7 J per particle,
+    docs/rolling.md)."""
+    r = run_repose(particles=300, seeds=1, youngs_modulus=1e7, lift_speed=0.2, coal=name)
     s = r["summary"]
     assert 10.0 <= s["angle_deg"] <= 50.0, s["angle_deg"]
-    assert s["shape"] == shape and s["rolling_model"] == "edem"
+    assert s["coal"] == name and s["shape"] == shape and s["rolling_model"] == "edem"
     assert 0 < s["angle_sem_deg"] < 10
     assert r["table"]["final_ke_per_lump_J"].iloc[0] < 1e-6
 

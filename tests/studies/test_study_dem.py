@@ -1,5 +1,5 @@
 """The study pipeline on the real DEM: `drumopt study run studies/ci_dem.toml` (smoke preset,
-0.3 s runs), its outputs checked, and a repeat that runs nothing (every run is cached)."""
+0.4 s runs), its outputs checked, and a repeat that runs nothing (every run is cached)."""
 from __future__ import annotations
 
 import math
