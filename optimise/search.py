@@ -209,7 +209,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
     if n_startup:
         u01 = qmc.Sobol(len(names), scramble=True, rng=np.random.default_rng(seed)).random(
             2 ** math.ceil(math.log2(n_startup)))[:n_startup]
-        x0 = lo + u01 * (hi - lo)
+        x0 = np.clip(lo + u01 * (hi - lo), lo, hi)  # no rounding past a bound
         trials = []
         for row in x0:
             study.enqueue_trial({k: float(v) for k, v in zip(names, row)})
@@ -247,7 +247,7 @@ def recommend(model: Predictor, continuous: Mapping[str, tuple[float, float]],
             z0 = (x - lo) / (hi - lo)
             res = sopt.minimize(fg, z0, jac=True, method="L-BFGS-B",
                                 bounds=[(0.0, 1.0)] * d, options={"maxiter": 25, "ftol": 1e-9})
-            polished.append(lo + np.clip(res.x, 0.0, 1.0) * (hi - lo))
+            polished.append(np.clip(lo + np.clip(res.x, 0.0, 1.0) * (hi - lo), lo, hi))
         trials = []
         for row in polished:
             study.enqueue_trial({k: float(v) for k, v in zip(names, row)})

@@ -83,7 +83,7 @@ def _repose(args: argparse.Namespace) -> int:
               f"{row['wall_time_s']:.1f} s")
     print(f"  angle of repose {s['angle_deg']:.2f} ± {s['angle_std_deg']:.2f} deg over {len(t)} seeds "
           f"(standard error {s['angle_sem_deg']:.2f}) "
-          f"(seed's experiment {s['seed_experiment_deg']} deg); wall time {s['wall_time_s']:.1f} s")
+          f"(source study's experiment {s['seed_experiment_deg']} deg); wall time {s['wall_time_s']:.1f} s")
     print(f"wrote {out}/repose.csv, repose.json, repose.png")
     return 0
 

@@ -1,12 +1,14 @@
-"""Angle of repose of a heap of pyramid coal lumps (lifted-cylinder test), Table 1 values.
+"""Angle of repose of a heap of a named coal (lifted-cylinder test).
 
+The coal (:mod:`dem.coals`; default the shearer's, ``coal-calibrated``) gives the particle
+(spheres with its radius spread, or clumps), the rolling law and the friction pairs.
 Procedure, the same for every seed:
 
-1. **Fill.** ``particles`` pyramid clumps (volume-equivalent radius 15 mm, random orientations
-   and a ±1 mm jitter from ``seed``) on a loose lattice inside a steel cylinder of radius
-   ``cylinder_radius`` standing on a steel plate (z = 0); they fall and settle until the mean
-   kinetic energy per lump is below 1 µJ (at most 4 s). Default radius: the settled column is
-   about as tall as it is wide, R = (N V / (0.5 · 2π))^⅓, 0.131 m for 500 lumps. (The engine's
+1. **Fill.** ``particles`` particles (volume-equivalent radius 15 mm; clumps in random
+   orientations; a ±1 mm jitter from ``seed``) on a loose lattice inside a steel cylinder of
+   radius ``cylinder_radius`` standing on a steel plate (z = 0); they fall and settle until the
+   mean kinetic energy per particle is below 1 µJ (at most 4 s). Default radius: the settled
+   column is about as tall as it is wide, R = (N V / (0.5 · 2π))^⅓, 0.208 m for 2000. (The engine's
    cylinder is a one-sided wall; with a column twice as tall, the lumps piling up outside rose
    above the rising rim and met the wall from behind.)
 2. **Lift.** The settled column (positions and orientations; contact histories start afresh)
@@ -26,10 +28,10 @@ Procedure, the same for every seed:
    sectors (their standard deviation is reported too), and the angle of repose the mean over
    the seeds ± their standard deviation.
 
-The contact stiffness is reduced to ``youngs_modulus`` (default 1e7 Pa, DESIGN §3.1's speed knob;
-it is reported; 1e8 Pa gave a similar angle in a one-seed check at 3× the cost). The runs use
-``threads`` numba threads (default 1: on a 2-core machine shared with other jobs, two threads
-ran ~9× slower per step than one). The seed's experiment measured 37.8°.
+The contact stiffness is reduced to ``youngs_modulus`` (default 1e8 Pa, the shearer runs'
+reduced stiffness, so the heap is calibrated at the stiffness it is used at; reported). The
+runs use ``threads`` numba threads (default 1: on a 2-core machine shared with other jobs, two
+threads ran ~9× slower per step than one). The source study's experiment measured 37.8°.
 """
 from __future__ import annotations
 
@@ -304,7 +306,7 @@ def _plot(path, heaps, summary) -> None:
     bx.axhline(summary["angle_deg"], color="tab:blue", lw=1,
                label=f"ours {summary['angle_deg']:.1f}° ± {summary['angle_std_deg']:.1f}°")
     bx.axhline(summary["seed_experiment_deg"], color="k", ls="--", lw=1,
-               label=f"seed's experiment {summary['seed_experiment_deg']}°")
+               label=f"source study's experiment {summary['seed_experiment_deg']}°")
     bx.set_xticks(range(len(seeds)), [str(s) for s in seeds])
     bx.set_xlabel("seed")
     bx.set_ylabel("angle of repose (°)")
