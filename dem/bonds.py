@@ -84,10 +84,10 @@ def bond_force(b, nx, ny, nz, vx, vy, vz, wx, wy, wz, m_eff, dt, params, state, 
     bend = mt * rb / inertia
     sigma = -fn / area + bend
     tau = ft / area + abs(mn) * rb / polar
+    torn = sigma > params[b, B_SIGMA] or tau > params[b, B_TAU]
     crushed = fn / area + bend > params[b, B_SIGMA_C]
-    if sigma > params[b, B_SIGMA] or tau > params[b, B_TAU] or crushed:
-        broken[b] = BROKEN_COMPRESSION if crushed and not (sigma > params[b, B_SIGMA] or tau > params[b, B_TAU]) \
-            else BROKEN_STRESS
+    if torn or crushed:
+        broken[b] = BROKEN_STRESS if torn else BROKEN_COMPRESSION
         for k in range(N_STATE):
             state[b, k] = 0.0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0

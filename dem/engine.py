@@ -308,6 +308,16 @@ def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, blever, wvx, wvy, wvz, 
             max(acc[8], delta / radius[i]))
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _wall_body_lever(edem, i, x, y, z, nx, ny, nz, lever, clump, cpos):
+    """``blever`` of :func:`_wall_contact`: for the ``edem`` rolling law, the distance (m) from
+    particle i's body's centre of mass to the contact point (x, y, z) − lever·n; else ``lever``
+    (unused then, and not worth the clump lookup on the hot path)."""
+    if not edem:
+        return lever
+    return body_lever(i, x - lever * nx, y - lever * ny, z - lever * nz, clump, cpos, lever)
+
+
 @njit(cache=True)
 def _not_nan(v):
     """``v``, or 0 if it is NaN."""
@@ -359,6 +369,7 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
     the parallel loop: exact, independent of the thread count)."""
     pos, vel, omega, force, torque, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.pos_at_build
     radius, mass, inv_mass, inv_inertia, mtype, clump = p.radius, p.mass, p.inv_mass, p.inv_inertia, p.mtype, p.clump
+    edem = rolling_model == ROLLING_EDEM
     trow_ptr, pj = pl.trow_ptr, pl.pj
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
@@ -423,7 +434,7 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                 lev = max(dist, 0.0)
                 acc = _wall_contact(
                     i, k, plane_mat[k], nx, ny, nz, rad - dist, lev,
-                    body_lever(i, x - lev * nx, y - lev * ny, z - lev * nz, clump, cpos, lev), wvx, wvy, wvz,
+                    _wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
         # cylinders (inside or outside), optionally bounded along the axis
@@ -453,7 +464,7 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                 lev = max(dist, 0.0)
                 acc = _wall_contact(
                     i, n_planes + k, cyl_mat[k], nx, ny, nz, rad - dist, lev,
-                    body_lever(i, x - lev * nx, y - lev * ny, z - lev * nz, clump, cpos, lev), wvx, wvy, wvz,
+                    _wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
         # triangle meshes: static cell grid in each mesh's body frame. The candidate contacts
@@ -542,7 +553,7 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                                                z - dist * nz)
                 acc = _wall_contact(
                     i, n_planes + n_cyl + mm, mesh_mat[mm], nx, ny, nz, rad - dist, dist,
-                    body_lever(i, x - dist * nx, y - dist * ny, z - dist * nz, clump, cpos, dist), wvx, wvy, wvz,
+                    _wall_body_lever(edem, i, x, y, z, nx, ny, nz, dist, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
         nnew, used, fx, fy, fz, tx, ty, tz, omax = acc

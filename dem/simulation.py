@@ -279,7 +279,7 @@ class Simulation:
         if n == 0:
             raise ValueError("no particles to bond: call add_spheres first")
         if compressive_strength is None:
-            compressive_strength = 10.0 * normal_strength if math.isfinite(normal_strength) else normal_strength
+            compressive_strength = 10.0 * normal_strength
         for name, v in (("normal_strength", normal_strength), ("shear_strength", shear_strength),
                         ("compressive_strength", compressive_strength)):
             if not (math.isfinite(v) and v > 0):
@@ -889,14 +889,14 @@ class Simulation:
         if status != engine.STATUS_OK:
             raise SimulationError(self._instability_message(ovl))
 
-    def _wall_label(self, obj: int) -> str:
-        """Name of wall object ``obj`` of the kernels (planes, then cylinders, then meshes)."""
-        kinds = [[w for w in self.walls if isinstance(w, t)] for t in (Plane, Cylinder, Mesh)]
-        for kind, ws in zip(("plane", "cylinder", "mesh"), kinds):
-            if obj < len(ws):
-                return ws[obj].name or f"{kind} {obj}"
-            obj -= len(ws)
-        return f"wall {obj}"
+    def _kernel_walls(self) -> list[tuple[str, Plane | Cylinder | Mesh]]:
+        """``(label, wall)`` in the kernels' wall-object order: planes, then cylinders, then meshes
+        (:func:`dem.walls.pack_walls`); a wall's label is its name, else its kind and index."""
+        out = []
+        for kind, t in (("plane", Plane), ("cylinder", Cylinder), ("mesh", Mesh)):
+            ws = [w for w in self.walls if isinstance(w, t)]
+            out += [(w.name or f"{kind} {k}", w) for k, w in enumerate(ws)]
+        return out
 
     def overlap_diagnosis(self, i: int, overlap: float = 0.0) -> dict:
         """What particle ``i`` touches and whether an impact can explain its overlap.
@@ -925,14 +925,14 @@ class Simulation:
         bonded = np.zeros(n, bool)
         bonded[partners] = True
         slots = self._slots[0]
-        objs = [int(slots.obj[k * n + i]) for k in range(int(slots.count[i]))]
-        walls = sorted({self._wall_label(o) for o in objs})
+        kernel_walls = self._kernel_walls()
+        touched = [kernel_walls[int(slots.obj[k * n + i])] for k in range(int(slots.count[i]))]
+        walls = sorted({label for label, _ in touched})
         wall_speed = 0.0
-        if objs:
-            for w in self.walls:
-                rot, c = w.motion.transform(self._time)
-                v = w.motion.velocity + np.cross(w.motion.angular_velocity, x - c)
-                wall_speed = max(wall_speed, float(np.linalg.norm(v)))
+        for _, w in touched:
+            _, c = w.motion.transform(self._time)
+            v = w.motion.velocity + np.cross(w.motion.angular_velocity, x - c)
+            wall_speed = max(wall_speed, float(np.linalg.norm(v)))
         speed = float(np.linalg.norm(p.vel[i]))
         v_app = speed + wall_speed
         coal = self.materials[self.materials.names[int(p.mtype[i])]]

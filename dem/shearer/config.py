@@ -608,11 +608,14 @@ def validate(cfg: ShearerConfig) -> None:
                       f"wired into the scenario yet")
     from ..coals import coal_names, load_coal
 
-    if cfg.coal.model not in coal_names():
-        errors.append(f"coal.model must be a named coal: one of {', '.join(coal_names())} (got {cfg.coal.model!r})")
-    elif load_coal(cfg.coal.model).shape != cfg.coal.shape:
-        errors.append(f"coal.model {cfg.coal.model!r} is calibrated for {load_coal(cfg.coal.model).shape} particles, "
-                      f"but coal.shape is {cfg.coal.shape!r}")
+    names = coal_names()
+    if cfg.coal.model not in names:
+        errors.append(f"coal.model must be a named coal: one of {', '.join(names)} (got {cfg.coal.model!r})")
+    else:
+        shape = load_coal(cfg.coal.model).shape
+        if shape != cfg.coal.shape:
+            errors.append(f"coal.model {cfg.coal.model!r} is calibrated for {shape} particles, "
+                          f"but coal.shape is {cfg.coal.shape!r}")
     if cfg.loading_mode not in LOADING_MODES:
         errors.append(f"loading_mode must be one of {', '.join(LOADING_MODES)}, got {cfg.loading_mode!r}")
     for key, (lo, hi, lo_inc, hi_inc) in _RANGES.items():

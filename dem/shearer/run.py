@@ -163,7 +163,8 @@ class _Crusher:
                       and len(self.ids) + bad.size <= self.limit)
                 if not ok:
                     raise
-                found = [sim.overlap_diagnosis(int(i), float(sim.danger[i] * lim[0])) for i in bad]
+                danger = sim.danger
+                found = [sim.overlap_diagnosis(int(i), float(danger[i] * lim[0])) for i in bad]
                 if not all(g["walls"] or g["held"] or g["kind"] == "jam" for g in found):
                     raise
                 self.events.extend(dict(g, time=sim.time) for g in found)
