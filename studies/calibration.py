@@ -43,6 +43,7 @@ import optuna
 import pandas as pd
 from scipy.stats import qmc
 
+from dem.calibration._common import check_range
 from dem.coals import CoalModel, load_coal, save_coal
 from studies.cache import RunCache, atomic_write_text, code_version, run_key
 
@@ -88,17 +89,6 @@ def repose_evaluator(base: CoalModel | str, particles: int = 2000, youngs_modulu
     """The repose-heap evaluator of :func:`fit_coal` for the coal ``base``."""
     return _HeapEvaluator(load_coal(base) if isinstance(base, str) else base, particles, youngs_modulus,
                           lift_speed)
-
-
-def _check(name: str, value: float, lo: float, hi: float, integer: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}] (got {value!r})") from None
-    if not (math.isfinite(v) and lo <= v <= hi) or (integer and v != int(v)):
-        kind = "an integer" if integer else "a number"
-        raise ValueError(f"{name} must be {kind} in [{lo:g}, {hi:g}] (got {value!r})")
-    return int(v) if integer else v
 
 
 class _Runner:
@@ -194,21 +184,21 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
     if set(bounds) != {"mu_s", "mu_r"}:
         raise ValueError(f"bounds must give exactly mu_s and mu_r (got {sorted(bounds)})")
     for k, (lo, hi) in bounds.items():
-        _check(f"bounds.{k}[0]", lo, 0.0, 5.0)
-        _check(f"bounds.{k}[1]", hi, 0.0, 5.0)
+        check_range(f"bounds.{k}[0]", lo, 0.0, 5.0)
+        check_range(f"bounds.{k}[1]", hi, 0.0, 5.0)
         if not lo < hi:
             raise ValueError(f"bounds.{k} must be (low, high) with low < high (got {(lo, hi)!r})")
-    target = _check("target", target, 5.0, 80.0)
-    tolerance = _check("tolerance", tolerance, 0.1, 20.0)
-    doe = _check("doe", doe, 3, 200, integer=True)
-    rounds = _check("rounds", rounds, 0, 100, integer=True)
-    seeds = _check("seeds", seeds, 1, 50, integer=True)
-    particles = _check("particles", particles, 20, 20000, integer=True)
-    youngs_modulus = _check("youngs_modulus", youngs_modulus, 1e5, 1e12)
-    lift_speed = _check("lift_speed", lift_speed, 1e-3, 2.0)
-    prior_weight = _check("prior_weight", prior_weight, 0.0, 1e3)
-    jobs = _check("jobs", jobs, 1, 64, integer=True)
-    seed = _check("seed", seed, 0, 2**31 - 1, integer=True)
+    target = check_range("target", target, 5.0, 80.0)
+    tolerance = check_range("tolerance", tolerance, 0.1, 20.0)
+    doe = check_range("doe", doe, 3, 200, integer=True)
+    rounds = check_range("rounds", rounds, 0, 100, integer=True)
+    seeds = check_range("seeds", seeds, 1, 50, integer=True)
+    particles = check_range("particles", particles, 20, 20000, integer=True)
+    youngs_modulus = check_range("youngs_modulus", youngs_modulus, 1e5, 1e12)
+    lift_speed = check_range("lift_speed", lift_speed, 1e-3, 2.0)
+    prior_weight = check_range("prior_weight", prior_weight, 0.0, 1e3)
+    jobs = check_range("jobs", jobs, 1, 64, integer=True)
+    seed = check_range("seed", seed, 0, 2**31 - 1, integer=True)
     if not isinstance(name, str) or not name:
         raise ValueError("name must be a non-empty string")
     evaluate = evaluate or repose_evaluator(base, particles, youngs_modulus, lift_speed)
