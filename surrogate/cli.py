@@ -60,8 +60,10 @@ def parse_categorical_spec(specs: list[str] | None) -> dict[str, list[str] | Non
 
 def _fit(args: argparse.Namespace) -> int:
     from .gp import GPSurrogate
+    from .io import check_save_target
 
-    runs = pd.read_csv(args.runs)
+    check_save_target(args.out)  # a bad --out is an error before the fit, not after it
+    runs = read_runs_csv(args.runs)
     model = GPSurrogate(
         inputs=parse_inputs_spec(args.inputs),
         categorical=parse_categorical_spec(args.categorical),
@@ -72,7 +74,10 @@ def _fit(args: argparse.Namespace) -> int:
         missing="drop" if args.drop_missing else "error",
         out_of_bounds=args.out_of_bounds,
     )
-    model.fit(runs)
+    try:
+        model.fit(runs)
+    except ValueError as exc:  # the library's hint names its keyword; here the flag is the knob
+        raise ValueError(f"{args.runs}: {exc}".replace("pass missing='drop'", "pass --drop-missing")) from None
     model.save(args.out)
     with pd.option_context("display.width", 160, "display.max_columns", 30, "display.float_format", "{:.4g}".format):
         print(model.summary().to_string())
@@ -80,6 +85,26 @@ def _fit(args: argparse.Namespace) -> int:
         print(model.validation.to_string())
     print(f"\nsaved surrogate ({len(runs)} runs) to {args.out}")
     return 0
+
+
+def read_runs_csv(path: str) -> pd.DataFrame:
+    """The runs table at ``path``; ValueError naming the file when it is not a usable CSV."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{p} is a directory; give the runs table (a CSV file), e.g. {p / 'runs.csv'}")
+    if not p.exists():
+        raise FileNotFoundError(f"runs table not found: {p}")
+    try:
+        runs = pd.read_csv(p)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"{p} is empty (no header, no rows)") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p} is not a readable CSV file ({exc})") from None
+    if runs.empty:
+        raise ValueError(f"{p} has a header but no rows: nothing to fit")
+    return runs
 
 
 def _flag(name: str) -> str:

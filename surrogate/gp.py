@@ -436,14 +436,14 @@ class GPSurrogate(BaseEstimator):
         return plot_parity(self, **kwargs)
 
     def save(self, path) -> None:
-        """Save to ``path``: a directory (``model.pkl`` + readable extras) or a ``.pkl`` file."""
+        """Save to ``path``: a directory (``model.npz`` + readable extras) or a ``.npz`` file (no pickle)."""
         from .io import save
 
         save(self, path)
 
     @classmethod
     def load(cls, path) -> GPSurrogate:
-        """Load a model saved by :meth:`save` (trusted files only: it is a pickle)."""
+        """Load a model saved by :meth:`save`; runs no code from the file (old pickles are refused)."""
         from .io import load
 
         return load(path)
