@@ -2,10 +2,37 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
+
+
+def out_dir_problem(out: str | os.PathLike) -> str | None:
+    """Why the output directory ``out`` cannot be written (None when it can): checked before
+    any work, so a bad --out costs seconds, not a simulation."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        return f"--out {path}: exists and is not a directory (the run writes several files into a directory)"
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                return f"--out {path}: {parent} is not a directory"
+            if not os.access(parent, os.W_OK | os.X_OK):
+                return f"--out {path}: {parent} is not writable"
+            break
+    if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
+        return f"--out {path}: not writable"
+    return None
+
+
+_SET_RESERVED = {"preset": "use --preset", "seed": "use --seed"}
 
 
 def _demo(args: argparse.Namespace) -> int:
+    problem = out_dir_problem(args.out)
+    if problem:
+        print(f"drumopt dem demo: {problem}", file=sys.stderr)
+        return 2
     from .demo import run_demo
 
     s = run_demo(args.out, n_particles=args.particles, duration=args.duration, seed=args.seed,
@@ -22,7 +49,14 @@ def _scene(args: argparse.Namespace) -> int:
     from .shearer.config import ConfigError, resolve
     from .shearer.scene import build_scene, write_scene
 
+    problem = out_dir_problem(args.out)
+    if problem:
+        print(f"drumopt dem scene: {problem}", file=sys.stderr)
+        return 2
     try:
+        for key, hint in _SET_RESERVED.items():
+            if any(item.partition("=")[0].strip() == key for item in args.set or []):
+                raise ConfigError(f"--set {key}=...: {key} is not a config value; {hint}")
         cfg = resolve(args.preset, args.set or [], loading_mode=args.mode)
     except ConfigError as exc:
         print(f"drumopt dem scene: {exc}", file=sys.stderr)
@@ -52,8 +86,15 @@ def _run(args: argparse.Namespace) -> int:
     from .shearer.run import run_scenario
     from .simulation import SimulationError
 
+    problem = out_dir_problem(args.out)
+    if problem:
+        print(f"drumopt dem run: {problem}", file=sys.stderr)
+        return 2
     try:
         overrides = parse_set(args.set or [])
+        for key, hint in _SET_RESERVED.items():
+            if key in overrides:
+                raise ConfigError(f"--set {key}={overrides[key]}: {key} is not a config value; {hint}")
         config = {"preset": args.preset, **overrides}
         if args.mode:
             config["loading_mode"] = args.mode

@@ -504,6 +504,18 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
         overrides=t.get("overrides", "table", {}),
     )
     t.finish()
+    for key in dem.overrides:
+        if key == "preset":
+            errors.add("dem.overrides.preset", "set the preset with dem.preset, not in overrides "
+                       f"(dem.preset is {dem.preset!r}; the manifest and the cache keys use it)")
+        elif key == "seed":
+            errors.add("dem.overrides.seed", "run seeds are derived from study.seed (one per run, "
+                       "see runs.csv); change study.seed instead")
+        elif key in ("attempt",):
+            errors.add(f"dem.overrides.{key}", "is set per run by the study runner")
+        elif key in design.continuous or key in design.categorical or key in design.fixed:
+            errors.add(f"dem.overrides.{key}", "is a design input (in [design]); the design "
+                       "value would always win - remove it from overrides")
 
     # [doe]
     t = root.sub("doe")

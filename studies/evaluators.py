@@ -7,7 +7,9 @@ Specs:
 - ``"analytic:<name>"`` - analytic test functions with a known optimum per loading mode
   (``bump``; ``flaky`` = bump that fails at random), for development, tests and CI;
 - ``"python:<module>:<attr>"`` - any importable factory ``attr(preset, overrides)`` that
-  returns an :class:`optimise.evaluator.Evaluator`.
+  returns an :class:`optimise.evaluator.Evaluator`. It imports and calls code a study file
+  names, so it is built only when the caller opts in (``allow_python=True``; on the command
+  line ``--allow-python-evaluator``): a study file from elsewhere runs no code by default.
 
 All evaluators follow :mod:`optimise.evaluator`: called with a list of design points (dicts
 with the design inputs, ``seed`` and ``attempt``), they return a list of output dicts.
@@ -30,6 +32,7 @@ from optimise.evaluator import DesignPoint, EvaluationError, Evaluator, Outputs
 
 __all__ = [
     "EvaluatorUnavailable",
+    "PythonEvaluatorRefused",
     "BumpEvaluator",
     "FlakyEvaluator",
     "ShearerEvaluator",
@@ -46,6 +49,23 @@ SHEARER_MISSING = "the shearer scenario is not available in this version"
 
 class EvaluatorUnavailable(ValueError):
     """The evaluator a study names cannot be built here (e.g. no DEM shearer scenario)."""
+
+
+class PythonEvaluatorRefused(ValueError):
+    """A ``python:`` evaluator was named but the caller did not opt in to running its code."""
+
+
+PYTHON_OPT_IN = "--allow-python-evaluator"
+
+
+def python_refusal(spec: str) -> str:
+    return (f"dem.evaluator = {spec!r} imports and runs Python code named in the study file; "
+            f"it is not run unless you trust the file and say so: pass {PYTHON_OPT_IN} to "
+            "`drumopt study run` / `drumopt study resume` (allow_python_evaluator=True in Python)")
+
+
+def is_python(spec: str) -> bool:
+    return spec.startswith("python:")
 
 
 # --------------------------------------------------------------------------- analytic
@@ -270,11 +290,13 @@ def is_analytic(spec: str) -> bool:
     return spec.startswith("analytic:")
 
 
-def _factory(spec: str) -> Callable[..., Evaluator]:
+def _factory(spec: str, allow_python: bool = False) -> Callable[..., Evaluator]:
     problem = spec_problem(spec)
     if problem:
         raise ValueError(f"dem.evaluator: {problem} (got {spec!r})")
     kind, _, rest = spec.partition(":")
+    if kind == "python" and not allow_python:
+        raise PythonEvaluatorRefused(python_refusal(spec))
     if kind == "dem":
         return ShearerEvaluator
     if kind == "analytic":
@@ -287,27 +309,31 @@ def _factory(spec: str) -> Callable[..., Evaluator]:
 
 
 def make_evaluator(spec: str, preset: str = "smoke",
-                   overrides: dict[str, Any] | None = None) -> Evaluator:
-    """Build the evaluator named by ``spec`` (see module docstring)."""
-    return _factory(spec)(preset, dict(overrides or {}))
+                   overrides: dict[str, Any] | None = None, *, allow_python: bool = False) -> Evaluator:
+    """Build the evaluator named by ``spec`` (see module docstring); a ``python:`` spec
+    needs ``allow_python=True`` (:class:`PythonEvaluatorRefused` otherwise)."""
+    return _factory(spec, allow_python)(preset, dict(overrides or {}))
 
 
 @functools.lru_cache(maxsize=8)
-def _cached(spec: str, preset: str, overrides_json: str) -> Evaluator:
-    return make_evaluator(spec, preset, json.loads(overrides_json))
+def _cached(spec: str, preset: str, overrides_json: str, allow_python: bool) -> Evaluator:
+    return make_evaluator(spec, preset, json.loads(overrides_json), allow_python=allow_python)
 
 
-def cached_evaluator(spec: str, preset: str, overrides: dict[str, Any]) -> Evaluator:
+def cached_evaluator(spec: str, preset: str, overrides: dict[str, Any],
+                     allow_python: bool = False) -> Evaluator:
     """One evaluator per (spec, preset, overrides) per process (used inside workers)."""
-    return _cached(spec, preset, json.dumps(overrides, sort_keys=True))
+    return _cached(spec, preset, json.dumps(overrides, sort_keys=True), bool(allow_python))
 
 
 def check_available(spec: str, preset: str = "smoke",
-                    overrides: dict[str, Any] | None = None, design: Any = None) -> Evaluator:
+                    overrides: dict[str, Any] | None = None, design: Any = None, *,
+                    allow_python: bool = False) -> Evaluator:
     """Build the evaluator now, so a missing scenario stops a study before any run; with
     ``design`` (a :class:`studies.config.DesignSpace`) also let it check that every design
-    it may be asked for is valid (:meth:`ShearerEvaluator.check_design`)."""
-    ev = make_evaluator(spec, preset, overrides)
+    it may be asked for is valid (``check_design``: the DEM and analytic evaluators have
+    one). A ``python:`` spec is refused unless ``allow_python``."""
+    ev = make_evaluator(spec, preset, overrides, allow_python=allow_python)
     evaluator_version(ev)  # the DEM evaluator imports its scenario here
     if design is not None and hasattr(ev, "check_design"):
         ev.check_design(design)

@@ -38,6 +38,7 @@ class Task:
     overrides: dict[str, Any]
     point: dict[str, Any]
     attempt: int = 0
+    allow_python: bool = False  # the study's caller opted in to a python: evaluator
 
 
 @dataclass
@@ -63,7 +64,7 @@ def run_attempt(task: Task) -> dict[str, Any]:
     t0 = time.perf_counter()
     host = f"{socket.gethostname()}:{os.getpid()}"
     try:
-        ev = cached_evaluator(task.evaluator, task.preset, task.overrides)
+        ev = cached_evaluator(task.evaluator, task.preset, task.overrides, task.allow_python)
         (outputs,) = ev([{**task.point, "attempt": task.attempt}])
         if not isinstance(outputs, dict):
             raise TypeError(f"evaluator returned {type(outputs).__name__}, not a dict")

@@ -200,8 +200,10 @@ class StudyRunner:
     def __init__(self, cfg: StudyConfig, out_dir: str | Path | None = None, *,
                  source_text: str | None = None, progress: bool | None = None,
                  surrogate_factory: SurrogateFactory | None = None,
-                 retry_failed: bool = False, cache_dir: str | Path | None = None) -> None:
+                 retry_failed: bool = False, cache_dir: str | Path | None = None,
+                 allow_python_evaluator: bool = False) -> None:
         self.cfg = cfg
+        self.allow_python = bool(allow_python_evaluator)
         self.out = Path(out_dir) if out_dir is not None else cfg.results_dir()
         self.source_text = source_text
         self.progress_enabled = (sys.stderr.isatty() if progress is None else progress)
@@ -225,7 +227,8 @@ class StudyRunner:
         t0 = time.perf_counter()
         cfg = self.cfg
         # a missing scenario (or bad evaluator options) stops the study before it writes anything
-        ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
+        ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design,
+                             allow_python=self.allow_python)
         self._eval_version = evaluator_version(ev)
         self._prepare_dir()
         self._progress = _Progress(self.progress_enabled, cfg.study.name)
@@ -344,8 +347,8 @@ class StudyRunner:
             self._write_runs()
         by_key = {s.key: s for s in todo}
         d = self.cfg.dem
-        tasks = [Task(s.key, d.evaluator, d.preset, dict(d.overrides), {**s.design, "seed": s.seed})
-                 for s in todo]
+        tasks = [Task(s.key, d.evaluator, d.preset, dict(d.overrides), {**s.design, "seed": s.seed},
+                      allow_python=self.allow_python) for s in todo]
         if tasks:
             for task, outcome in self._executor_now().run(tasks):
                 s = by_key[task.key]
@@ -673,8 +676,12 @@ def _to_toml(d: dict[str, Any]) -> str:
 def run_study(study: str | Path | StudyConfig, out_dir: str | Path | None = None, *,
               jobs: int | None = None, scheduler: str | None = None,
               progress: bool | None = None, surrogate_factory: SurrogateFactory | None = None,
-              retry_failed: bool = False, cache_dir: str | Path | None = None) -> StudyResult:
-    """Run a study (a TOML path or a :class:`StudyConfig`) and write its results directory."""
+              retry_failed: bool = False, cache_dir: str | Path | None = None,
+              allow_python_evaluator: bool = False) -> StudyResult:
+    """Run a study (a TOML path or a :class:`StudyConfig`) and write its results directory.
+
+    A ``python:`` evaluator runs code the study names: it is refused unless
+    ``allow_python_evaluator`` (the CLI's ``--allow-python-evaluator``)."""
     source_text = None
     if isinstance(study, StudyConfig):
         cfg = study
@@ -684,14 +691,17 @@ def run_study(study: str | Path | StudyConfig, out_dir: str | Path | None = None
     cfg = cfg.with_execution(jobs=jobs, scheduler=scheduler)
     runner = StudyRunner(cfg, out_dir, source_text=source_text, progress=progress,
                          surrogate_factory=surrogate_factory, retry_failed=retry_failed,
-                         cache_dir=cache_dir)
+                         cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator)
     return runner.run()
 
 
 def resume_study(out_dir: str | Path, *, jobs: int | None = None, scheduler: str | None = None,
                  progress: bool | None = None, surrogate_factory: SurrogateFactory | None = None,
-                 retry_failed: bool = False) -> StudyResult:
-    """Resume (or re-finish) the study in ``out_dir``: cached runs are loaded, not rerun."""
+                 retry_failed: bool = False, allow_python_evaluator: bool = False) -> StudyResult:
+    """Resume (or re-finish) the study in ``out_dir``: cached runs are loaded, not rerun.
+
+    The directory's ``study.toml`` may come from elsewhere: a ``python:`` evaluator in it is
+    refused unless ``allow_python_evaluator``."""
     out = Path(out_dir)
     if not (out / "study.toml").exists():
         raise FileNotFoundError(f"{out} is not a study results directory (no study.toml)")
@@ -704,7 +714,7 @@ def resume_study(out_dir: str | Path, *, jobs: int | None = None, scheduler: str
             jobs, scheduler = run_info.get("jobs"), run_info.get("scheduler") or None
     return run_study(out / "study.toml", out, jobs=jobs, scheduler=scheduler, progress=progress,
                      surrogate_factory=surrogate_factory, retry_failed=retry_failed,
-                     cache_dir=cache_dir)
+                     cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator)
 
 
 def read_state(out_dir: str | Path) -> dict[str, Any]:

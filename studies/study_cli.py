@@ -24,6 +24,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.add_argument("--retry-failed", action="store_true",
                        help="run again the runs the cache records as failed")
+        p.add_argument("--allow-python-evaluator", action="store_true",
+                       help="allow a dem.evaluator = \"python:MODULE:ATTR\" to import and run that "
+                            "code (only for study files you trust; refused without this flag)")
 
     p = sub.add_parser("run", help="run a study file",
                        description="Run a study: design of experiments, surrogate, search, "
@@ -75,7 +78,8 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = load_config(args.study)
     result = run_study(args.study, args.out, jobs=args.jobs, scheduler=args.scheduler,
-                       progress=False if args.quiet else None, retry_failed=args.retry_failed)
+                       progress=False if args.quiet else None, retry_failed=args.retry_failed,
+                       allow_python_evaluator=args.allow_python_evaluator)
     _print_result(result, cfg)
     return 0
 
@@ -86,7 +90,8 @@ def _resume(args: argparse.Namespace) -> int:
 
     cfg = load_config(Path(args.dir) / "study.toml")
     result = resume_study(args.dir, jobs=args.jobs, scheduler=args.scheduler,
-                          progress=False if args.quiet else None, retry_failed=args.retry_failed)
+                          progress=False if args.quiet else None, retry_failed=args.retry_failed,
+                          allow_python_evaluator=args.allow_python_evaluator)
     _print_result(result, cfg)
     return 0
 
@@ -129,13 +134,19 @@ def _status(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from studies.config import load_config
 
-    from studies.evaluators import EvaluatorUnavailable, check_available
+    from studies.evaluators import (PYTHON_OPT_IN, EvaluatorUnavailable, check_available,
+                                    is_python)
 
     cfg = load_config(args.study)
-    try:
-        check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
-    except EvaluatorUnavailable as exc:
-        print(f"note: it cannot run here yet: {exc}")
+    if is_python(cfg.dem.evaluator):
+        # validate runs nothing: a python: evaluator is neither imported nor called here
+        print(f"note: dem.evaluator {cfg.dem.evaluator!r} is Python code named by the file; it was "
+              f"not imported or checked, and `study run` needs {PYTHON_OPT_IN} to run it")
+    else:
+        try:
+            check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
+        except EvaluatorUnavailable as exc:
+            print(f"note: it cannot run here yet: {exc}")
     print(f"{args.study}: valid; {cfg.doe_runs} design-of-experiments runs, budget "
           f"{cfg.optimise.budget}, evaluator {cfg.dem.evaluator}")
     return 0

@@ -78,7 +78,8 @@ def test_dem_evaluator_passes_the_point_and_returns_metrics(monkeypatch) -> None
 
 def _tasks(n: int, spec: str = "analytic:flaky", overrides: dict | None = None) -> list[Task]:
     return [Task(f"k{i}", spec, "smoke", overrides or {"fail_rate": 0.5},
-                 {"barrel_ratio": 0.5, "helical_angle": 15.0, "loading_mode": "ejection", "seed": i})
+                 {"barrel_ratio": 0.5, "helical_angle": 15.0, "loading_mode": "ejection", "seed": i},
+                 allow_python=spec.startswith("python:"))
             for i in range(n)]
 
 

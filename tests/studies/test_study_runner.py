@@ -158,7 +158,7 @@ def test_killed_study_resumes_losing_nothing_repeating_nothing(tmp_path: Path) -
     script = ("import json, sys; from studies.config import parse_config; "
               "from studies.runner import run_study; "
               f"run_study(parse_config(json.load(open({str(tmp_path / 'killed.json')!r}))), "
-              f"{str(out)!r}, progress=False)")
+              f"{str(out)!r}, progress=False, allow_python_evaluator=True)")
     proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == -9, proc.stderr  # SIGKILL in the middle of run 20
@@ -168,7 +168,7 @@ def test_killed_study_resumes_losing_nothing_repeating_nothing(tmp_path: Path) -
 
     os.environ["DRUMOPT_TEST_MARKERS"] = str(markers)
     try:
-        res = resume_study(out, progress=False)
+        res = resume_study(out, progress=False, allow_python_evaluator=True)
     finally:
         del os.environ["DRUMOPT_TEST_MARKERS"]
     assert res.from_cache == 19 and res.executed == len(res.runs) - 19
@@ -178,7 +178,7 @@ def test_killed_study_resumes_losing_nothing_repeating_nothing(tmp_path: Path) -
     # and the final table equals an uninterrupted study's
     os.environ["DRUMOPT_TEST_MARKERS"] = str(tmp_path / "markers2")
     try:
-        ref = run_study(cfg, tmp_path / "ref", progress=False)
+        ref = run_study(cfg, tmp_path / "ref", progress=False, allow_python_evaluator=True)
     finally:
         del os.environ["DRUMOPT_TEST_MARKERS"]
     pd.testing.assert_frame_equal(table(out), table(tmp_path / "ref"))
