@@ -158,6 +158,17 @@ class ConfirmationLoop:
     def status(self) -> dict[str, str]:
         return {g.label: g.status for g in self.groups}
 
+    def exclude(self, label: str, status: str) -> None:
+        """Take group ``label`` out of the search with final ``status`` (e.g. every run of it
+        failed): it gets no confirmation runs and no recommendation."""
+        if status == ACTIVE:
+            raise ValueError("an excluded group needs a final status")
+        for g in self.groups:
+            if g.label == label:
+                g.status, g.final, g.last, g.pending = status, None, None, []
+                return
+        raise KeyError(f"no group {label!r} (groups: {', '.join(g.label for g in self.groups)})")
+
     # -- ask / tell
     def ask(self, runs: pd.DataFrame, used: int) -> list[Request]:
         """Refit on ``runs`` (``used`` DEM runs spent so far), search, and return the runs

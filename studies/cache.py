@@ -4,20 +4,58 @@ The key of a run is the sha256 of the canonical JSON of its fully resolved run c
 (evaluator and its version, preset, overrides, design point, seed) together with the
 drumopt code version. Files are written atomically (temp file + ``os.replace``), so an
 interrupted study leaves either a complete entry or none, and resuming loads what is there.
+An entry that cannot be read (not UTF-8 JSON, not an entry of this key, no result status)
+counts as missing: it is set aside as ``<key>.json.corrupt-<time>``, named in a warning, and
+the run is done again.
 """
 from __future__ import annotations
 
+import datetime as _dt
 import hashlib
 import json
 import os
 import tempfile
+import warnings
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 from studies.config import canonical_json
 
-__all__ = ["code_version", "run_key", "RunCache", "atomic_write_text"]
+__all__ = ["code_version", "run_key", "RunCache", "atomic_write_text", "set_aside",
+           "CorruptFileWarning", "read_json"]
+
+
+class CorruptFileWarning(UserWarning):
+    """A file that could not be read was set aside (renamed) and will be redone."""
+
+
+def set_aside(path: Path, why: str) -> Path:
+    """Rename an unreadable ``path`` to ``<name>.corrupt-<UTC time>`` and warn, naming both."""
+    path = Path(path)
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%S%fZ")
+    aside = path.with_name(f"{path.name}.corrupt-{stamp}")
+    os.replace(path, aside)
+    warnings.warn(f"{path}: {why}; set aside as {aside.name} (it counts as missing)",
+                  CorruptFileWarning, stacklevel=3)
+    return aside
+
+
+def read_json(path: Path, kind: type = dict) -> Any:
+    """The JSON document at ``path`` (None if absent); an unreadable one, or one that is not a
+    ``kind``, is set aside (:func:`set_aside`) and reads as None."""
+    path = Path(path)
+    try:
+        value = json.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        return None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        set_aside(path, f"not readable JSON ({type(exc).__name__}: {exc})")
+        return None
+    if not isinstance(value, kind):
+        set_aside(path, f"holds a JSON {type(value).__name__}, not a {kind.__name__}")
+        return None
+    return value
 
 
 def code_version() -> str:
@@ -63,12 +101,23 @@ class RunCache:
         return self.root / key[:2] / f"{key}.json"
 
     def get(self, key: str) -> dict[str, Any] | None:
-        """The cached result of run ``key``, or None (a corrupt entry counts as missing)."""
-        try:
-            entry = json.loads(self.path(key).read_text(encoding="utf-8"))
-        except (FileNotFoundError, json.JSONDecodeError):
+        """The cached result of run ``key``, or None (a corrupt entry is set aside and
+        counts as missing)."""
+        path = self.path(key)
+        entry = read_json(path)
+        if entry is None:
             return None
-        return entry.get("result") if entry.get("key") == key else None
+        result = entry.get("result")
+        if entry.get("key") != key:
+            set_aside(path, f"is not the entry of run {key[:12]}... (its key is {str(entry.get('key'))[:12]!r})")
+            return None
+        if not isinstance(result, dict) or result.get("status") not in ("ok", "failed"):
+            set_aside(path, "has no result with a status (ok / failed)")
+            return None
+        if result["status"] == "ok" and not isinstance(result.get("outputs"), dict):
+            set_aside(path, "an ok result without outputs")
+            return None
+        return result
 
     def put(self, key: str, config: dict[str, Any], result: dict[str, Any]) -> None:
         entry = {"key": key, "config": config, "result": result}

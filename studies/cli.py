@@ -7,7 +7,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:  # noqa: ANN001
+    """Warnings as one ``drumopt: warning: ...`` line (a user's terminal, not a traceback)."""
+    return f"drumopt: warning: {message}\n"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,11 +44,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    warnings.formatwarning = _format_warning
     try:
         rc = args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, NotADirectoryError, IsADirectoryError) as exc:
         print(f"drumopt: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("drumopt: interrupted", file=sys.stderr)
+        return 130
     return int(rc or 0)
 
 

@@ -411,10 +411,16 @@ def _finite(v: float) -> str | None:
 def load_config(path: str | Path) -> StudyConfig:
     """Read and validate a study TOML file; raises :class:`StudyConfigError`."""
     path = Path(path)
+    if path.is_dir():
+        hint = (f" (it is a results directory: `drumopt study resume {path}`)"
+                if (path / "study.toml").exists() else "")
+        raise ValueError(f"{path} is a directory; give a study TOML file{hint}")
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise FileNotFoundError(f"study file not found: {path}") from None
+    except UnicodeDecodeError as exc:
+        raise StudyConfigError([f"(file): not UTF-8 text ({exc})"], source=str(path)) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

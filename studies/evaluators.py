@@ -93,6 +93,9 @@ class BumpEvaluator:
     WIDTH_RATIO = 0.18
     WIDTH_ANGLE = 8.0
     DEFAULTS = {"helical_angle": 15.0, "loading_mode": "ejection"}
+    RANGES = {"barrel_ratio": (0.0, 0.95), "helical_angle": (0.0, 60.0)}
+    """Allowed (open lower, closed upper) ranges of the inputs, as strict as the DEM drum's:
+    Dg/Dy must leave a vane (the smoke drum allows up to ~0.93), alpha as drum.helical_angle."""
     OPTIONS = ("noise", "av_noise", "sleep", "marker_dir", "fail_rate")
 
     def __init__(self, preset: str = "", overrides: dict[str, Any] | None = None) -> None:
@@ -131,6 +134,45 @@ class BumpEvaluator:
         ha = m["h"] if helical_angle is None else helical_angle
         return {"barrel_ratio": m["c"], "helical_angle": ha,
                 "loading_rate": cls.truth(m["c"], ha, loading_mode)["loading_rate"]}
+
+    def check_design(self, design: Any) -> None:
+        """Every input and value of the design space must be one this function knows: a
+        ValueError naming the input and the allowed range or values, before any run."""
+        errors = []
+        known = set(self.RANGES) | {"loading_mode"}
+        for name, (lo, hi) in design.continuous.items():
+            if name not in self.RANGES:
+                errors.append(f"design.continuous.{name}: not an input of the analytic evaluator "
+                              f"(it knows {', '.join(sorted(known))})")
+                continue
+            a, b = self.RANGES[name]
+            if not (a < lo and hi <= b):
+                errors.append(f"design.continuous.{name}: [{lo:g}, {hi:g}] leaves the allowed "
+                              f"range ({a:g}, {b:g}]")
+        for name, values in design.categorical.items():
+            if name != "loading_mode":
+                errors.append(f"design.categorical.{name}: not an input of the analytic evaluator "
+                              f"(it knows {', '.join(sorted(known))})")
+                continue
+            bad = [v for v in values if v not in self.MODES]
+            if bad:
+                errors.append(f"design.categorical.loading_mode: {', '.join(map(repr, bad))} not "
+                              f"allowed (allowed: {', '.join(self.MODES)})")
+        for name, v in design.fixed.items():
+            if name in self.RANGES:
+                a, b = self.RANGES[name]
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not a < v <= b:
+                    errors.append(f"design.fixed.{name}: {v!r} leaves the allowed range ({a:g}, {b:g}]")
+            elif name == "loading_mode":
+                if v not in self.MODES:
+                    errors.append(f"design.fixed.loading_mode: {v!r} not allowed "
+                                  f"(allowed: {', '.join(self.MODES)})")
+            else:
+                errors.append(f"design.fixed.{name}: not an input of the analytic evaluator "
+                              f"(it knows {', '.join(sorted(known))})")
+        if errors:
+            raise ValueError("the design space holds inputs the analytic evaluator refuses:\n  "
+                             + "\n  ".join(errors))
 
     # -- the evaluator protocol
     def __call__(self, points: list[DesignPoint]) -> list[Outputs]:
@@ -218,6 +260,14 @@ class ShearerEvaluator:
         cfg = {"preset": self.preset, **self.overrides}
         cfg.update({k: v for k, v in point.items() if k != "attempt"})
         return cfg
+
+    def resolved_config(self, point: DesignPoint) -> dict[str, Any]:
+        """The scenario's full config of the run at ``point`` (every preset value filled in):
+        what the run cache key hashes, so an edited preset or default is a new run."""
+        from dem.shearer.run import scenario_config
+
+        cfg, seed, _ = scenario_config(self.scenario_config(point))
+        return {"config": cfg.to_dict(), "seed": seed}
 
     def check_design(self, design: Any, levels: int = 5) -> None:
         """Resolve the scenario config on a grid of ``levels`` values per continuous input

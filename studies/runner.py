@@ -18,7 +18,12 @@
     cache/                  one JSON per DEM run, keyed by the hash of its resolved config
 
 Runs are content-addressed: a run whose key is in the cache is loaded, not run, so an
-interrupted study resumes where it stopped and a repeated one runs nothing. Every run's seed
+interrupted study resumes where it stopped and a repeated one runs nothing. The key hashes the
+run as the evaluator resolves it (for the DEM: the scenario's full config, every preset value
+filled in), so an edited preset or default never reuses a stale run. One process at a time
+works on a directory (``.drumopt.lock``, :mod:`studies.lock`); paths in ``run.json`` are
+relative to the directory, so it can be moved and resumed; unreadable bookkeeping files and
+cache entries are set aside and redone (:func:`studies.cache.set_aside`). Every run's seed
 is derived from the study seed, and the searches are seeded, so the same config gives the
 same runs in the same order with the same numbers.
 """
@@ -44,14 +49,16 @@ from optimise.confirm import ConfirmationLoop, LoopSettings, Request
 from optimise.search import Bound, Candidate, group_label, pareto_front, recommend
 from optimise.storage import open_storage
 from studies import report as _report
-from studies.cache import RunCache, atomic_write_text, code_version, run_key
+from studies.cache import RunCache, atomic_write_text, code_version, read_json, run_key
 from studies.config import StudyConfig, canonical_json, load_config
 from studies.doe import derive_seed, design_points, run_seed, STAGES
 from studies.evaluators import check_available, evaluator_version, is_analytic
 from studies.executors import Executor, Outcome, Task, make_executor
+from studies.lock import LOCK_FILE, StudyLock
 
 __all__ = ["RunSpec", "StudyRunner", "run_study", "resume_study", "read_state",
-           "SurrogateFactory", "default_surrogate_factory", "RUN_COLUMNS", "StudyMismatch"]
+           "SurrogateFactory", "default_surrogate_factory", "RUN_COLUMNS", "StudyMismatch",
+           "StudyFailed"]
 
 SurrogateFactory = Callable[[StudyConfig], Any]
 RUN_COLUMNS = ["run", "stage", "iteration", "group", "point", "replicate"]
@@ -60,6 +67,14 @@ SURROGATE_DIR = "surrogate"
 
 class StudyMismatch(ValueError):
     """The results directory holds a different study."""
+
+
+class StudyFailed(RuntimeError):
+    """No group of the study has a successful run: there is nothing to fit or recommend."""
+
+
+GROUP_FAILED = "failed (no successful run)"
+_STUDY_MARKERS = ("config.resolved.json", "study.toml", "state.json", "manifest.json")
 
 
 def default_surrogate_factory(cfg: StudyConfig) -> Any:
@@ -221,15 +236,55 @@ class StudyRunner:
         self._phase = "starting"
         self._loop: ConfirmationLoop | None = None
         self._started = _now()
+        self._ev: Any = None
 
     # ------------------------------------------------------------------ the study
+    def check_paths(self) -> None:
+        """Every place the study will write, checked before any work (ValueError naming it)."""
+        out = self.out
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"results directory {out} exists and is not a directory; "
+                             "choose another --out")
+        for parent in out.parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise ValueError(f"results directory {out}: {parent} is not a directory")
+                if not os.access(parent, os.W_OK | os.X_OK) and not out.exists():
+                    raise ValueError(f"results directory {out}: {parent} is not writable")
+                break
+        if out.is_dir():
+            if not os.access(out, os.W_OK | os.X_OK):
+                raise ValueError(f"results directory {out} is not writable")
+            entries = sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE)
+            if entries and not any((out / m).exists() for m in _STUDY_MARKERS):
+                shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
+                raise ValueError(
+                    f"{out} is not empty and is not a study results directory (it holds {shown}); "
+                    "a study writes runs.csv, report.md, plots/ ... there and would overwrite "
+                    "files of the same names: choose another --out")
+        if self.cache.root.exists() and not self.cache.root.is_dir():
+            raise ValueError(f"cache directory {self.cache.root} exists and is not a directory")
+        url = self._storage_url()
+        if url.startswith("journal:"):
+            j = Path(url.removeprefix("journal:"))
+            if j.exists() and not j.is_file():
+                raise ValueError(f"optimise.storage: {j} exists and is not a file")
+
     def run(self) -> StudyResult:
         t0 = time.perf_counter()
         cfg = self.cfg
+        self.check_paths()
         # a missing scenario (or bad evaluator options) stops the study before it writes anything
         ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design,
                              allow_python=self.allow_python)
+        self._ev = ev
         self._eval_version = evaluator_version(ev)
+        self.out.mkdir(parents=True, exist_ok=True)
+        with StudyLock(self.out):
+            return self._run_locked(t0)
+
+    def _run_locked(self, t0: float) -> StudyResult:
+        cfg = self.cfg
         self._prepare_dir()
         self._progress = _Progress(self.progress_enabled, cfg.study.name)
         storage = open_storage(self._storage_url())
@@ -238,6 +293,7 @@ class StudyRunner:
             # 1. the design of experiments
             self._phase = "design of experiments"
             self._execute(self._plan_doe())
+            failed_groups = self._failed_groups()
             # 2. fit, search, confirm, refit ...
             settings = LoopSettings(tolerance=cfg.optimise.tolerance,
                                     confidence=cfg.optimise.confidence,
@@ -248,6 +304,9 @@ class StudyRunner:
                                     settings, fit=self._fit,
                                     recommend=lambda m, g, it: self._recommend(m, g, it, storage))
             self._loop = loop
+            for g in loop.groups:
+                if g.label in failed_groups:
+                    loop.exclude(g.label, GROUP_FAILED)
             while True:
                 self._phase = f"confirmation round {loop.iteration}"
                 requests = loop.ask(self.runs_frame(ok_only=True), used=len(self.specs))
@@ -289,12 +348,39 @@ class StudyRunner:
         return {"evaluator": d.evaluator, "evaluator_version": self._eval_version,
                 "preset": d.preset, "overrides": d.overrides}
 
+    def _failed_groups(self) -> list[str]:
+        """Groups without one successful design-of-experiments run (StudyFailed if all)."""
+        cfg = self.cfg
+        df = self.runs_frame()
+        failed = []
+        for group in cfg.design.groups:
+            sub = df
+            for k, v in group.items():
+                sub = sub[sub[k] == v]
+            if not (sub["status"] == "ok").any():
+                failed.append(group_label(group))
+        if len(failed) == len(cfg.design.groups):
+            errors = df.loc[df["status"] != "ok", "error"].astype(str)
+            first = errors.iloc[0] if len(errors) else "?"
+            raise StudyFailed(
+                f"every one of the {len(df)} design-of-experiments runs failed, in every group; "
+                f"nothing to fit or recommend (first error: {first}); see {self.out / 'runs.csv'}")
+        return failed
+
+    def _resolved_run(self, full: dict[str, Any], seed: int) -> dict[str, Any] | None:
+        """The run as the evaluator resolves it (enters the cache key), when it can say."""
+        resolve = getattr(self._ev, "resolved_config", None)
+        return resolve({**full, "seed": seed}) if callable(resolve) else None
+
     def _spec(self, stage: str, iteration: int, gi: int, point: int, replicate: int,
               design: dict[str, Any]) -> RunSpec:
         cfg = self.cfg
         seed = run_seed(cfg.study.seed, stage, iteration, gi, point, replicate)
         full = {**design, **cfg.design.fixed}
         run_config = {**self._base_run_config(), "design": full, "seed": seed}
+        resolved = self._resolved_run(full, seed)
+        if resolved is not None:
+            run_config["resolved"] = resolved
         group = group_label({k: design[k] for k in cfg.design.categorical})
         return RunSpec(run=len(self.specs), stage=stage, iteration=iteration, group=group,
                        point=point, replicate=replicate, design=full, seed=seed,
@@ -499,8 +585,8 @@ class StudyRunner:
         out = self.out
         out.mkdir(parents=True, exist_ok=True)
         resolved = out / "config.resolved.json"
-        if resolved.exists():
-            old = json.loads(resolved.read_text())
+        old = read_json(resolved)  # an unreadable one is set aside (and rewritten below)
+        if old is not None:
             old_hash = old.get("results_hash")
             if old_hash and old_hash != self.cfg.results_hash():
                 raise StudyMismatch(
@@ -513,8 +599,16 @@ class StudyRunner:
         atomic_write_text(resolved, json.dumps({"results_hash": self.cfg.results_hash(),
                                                 "config": self.cfg.to_dict()}, indent=2))
         e = self.cfg.execution
+        # paths relative to the results directory where they lie inside it: a moved directory
+        # resumes with its own cache
+        try:
+            cache_dir = os.path.relpath(self.cache.root, out.resolve())
+            if cache_dir.startswith(".."):
+                cache_dir = str(self.cache.root)
+        except ValueError:  # another drive
+            cache_dir = str(self.cache.root)
         atomic_write_text(out / "run.json", json.dumps({
-            "results_dir": str(out.resolve()), "cache_dir": str(self.cache.root),
+            "cache_dir": cache_dir,
             "jobs": e.jobs, "numba_threads": e.numba_threads, "scheduler": e.scheduler,
             "retries": e.retries}, indent=2))
         self._write_manifest("running", None)
@@ -703,15 +797,23 @@ def resume_study(out_dir: str | Path, *, jobs: int | None = None, scheduler: str
     The directory's ``study.toml`` may come from elsewhere: a ``python:`` evaluator in it is
     refused unless ``allow_python_evaluator``."""
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out} is a file, not a results directory; `drumopt study resume` takes "
+                         f"the directory a study wrote (to start a study: `drumopt study run {out}`)")
     if not (out / "study.toml").exists():
         raise FileNotFoundError(f"{out} is not a study results directory (no study.toml)")
     cache_dir = None
-    info = out / "run.json"
-    if info.exists():
-        run_info = json.loads(info.read_text())
-        cache_dir = run_info.get("cache_dir")
-        if jobs is None and scheduler is None:
-            jobs, scheduler = run_info.get("jobs"), run_info.get("scheduler") or None
+    run_info = read_json(out / "run.json") or {}  # unreadable: set aside, defaults used
+    if run_info.get("cache_dir"):
+        cache = Path(str(run_info["cache_dir"]))
+        cache_dir = cache if cache.is_absolute() else out / cache
+        if cache.is_absolute() and not cache.exists() and (out / "cache").is_dir():
+            # written by drumopt <= 0.3 (absolute paths) and moved since: use its own cache
+            cache_dir = out / "cache"
+    if jobs is None and scheduler is None:
+        # the worker count, not the scheduler: a directory from elsewhere must not make this
+        # process connect to (and unpickle results from) a Dask scheduler it names
+        jobs = run_info.get("jobs") if isinstance(run_info.get("jobs"), int) else None
     return run_study(out / "study.toml", out, jobs=jobs, scheduler=scheduler, progress=progress,
                      surrogate_factory=surrogate_factory, retry_failed=retry_failed,
                      cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator)
@@ -721,9 +823,14 @@ def read_state(out_dir: str | Path) -> dict[str, Any]:
     """The study's state.json, with ``alive`` telling whether its process still runs here."""
     out = Path(out_dir)
     path = out / "state.json"
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out} is a file, not a study results directory")
     if not path.exists():
         raise FileNotFoundError(f"{out} is not a study results directory (no state.json)")
-    state = json.loads(path.read_text())
+    state = read_json(path)
+    if state is None or "status" not in state:
+        raise ValueError(f"{path} was unreadable and has been set aside; "
+                         f"`drumopt study resume {out}` rewrites it (losing no cached run)")
     alive = None
     if state.get("host") == socket.gethostname() and state.get("pid"):
         try:

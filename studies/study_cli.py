@@ -72,28 +72,57 @@ def _print_result(result, cfg) -> None:  # noqa: ANN001
     print(f"report: {result.out_dir / 'report.md'}")
 
 
+def _failed(exc: Exception) -> int:
+    print(f"drumopt: study failed: {exc}", file=sys.stderr)
+    return 1
+
+
+def _exit_code(result) -> int:  # noqa: ANN001
+    """1 when some group got no recommendation because all its runs failed, else 0."""
+    from studies.runner import GROUP_FAILED
+
+    failed = [g for g, st in result.status.items() if st == GROUP_FAILED]
+    if failed:
+        print(f"drumopt: warning: every run failed in {', '.join(failed)}: no recommendation "
+              "there (errors in runs.csv)", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
     from studies.config import load_config
-    from studies.runner import run_study
+    from studies.runner import StudyFailed, run_study
 
     cfg = load_config(args.study)
-    result = run_study(args.study, args.out, jobs=args.jobs, scheduler=args.scheduler,
-                       progress=False if args.quiet else None, retry_failed=args.retry_failed,
-                       allow_python_evaluator=args.allow_python_evaluator)
+    try:
+        result = run_study(args.study, args.out, jobs=args.jobs, scheduler=args.scheduler,
+                           progress=False if args.quiet else None, retry_failed=args.retry_failed,
+                           allow_python_evaluator=args.allow_python_evaluator)
+    except StudyFailed as exc:
+        return _failed(exc)
     _print_result(result, cfg)
-    return 0
+    return _exit_code(result)
 
 
 def _resume(args: argparse.Namespace) -> int:
     from studies.config import load_config
-    from studies.runner import resume_study
+    from studies.runner import StudyFailed, resume_study
 
-    cfg = load_config(Path(args.dir) / "study.toml")
-    result = resume_study(args.dir, jobs=args.jobs, scheduler=args.scheduler,
-                          progress=False if args.quiet else None, retry_failed=args.retry_failed,
-                          allow_python_evaluator=args.allow_python_evaluator)
+    d = Path(args.dir)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"{d} is a file, not a results directory; `drumopt study resume` takes "
+                         f"the directory a study wrote (to start a study: `drumopt study run {d}`)")
+    if not (d / "study.toml").exists():
+        raise FileNotFoundError(f"{d} is not a study results directory (no study.toml)")
+    cfg = load_config(d / "study.toml")
+    try:
+        result = resume_study(args.dir, jobs=args.jobs, scheduler=args.scheduler,
+                              progress=False if args.quiet else None, retry_failed=args.retry_failed,
+                              allow_python_evaluator=args.allow_python_evaluator)
+    except StudyFailed as exc:
+        return _failed(exc)
     _print_result(result, cfg)
-    return 0
+    return _exit_code(result)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -147,6 +176,9 @@ def _validate(args: argparse.Namespace) -> int:
             check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
         except EvaluatorUnavailable as exc:
             print(f"note: it cannot run here yet: {exc}")
+    if cfg.execution.scheduler:
+        print(f"note: execution.scheduler = {cfg.execution.scheduler!r}: `study run` would send runs "
+              "to that Dask scheduler and accept its results (pickles): only for schedulers you trust")
     print(f"{args.study}: valid; {cfg.doe_runs} design-of-experiments runs, budget "
           f"{cfg.optimise.budget}, evaluator {cfg.dem.evaluator}")
     return 0
