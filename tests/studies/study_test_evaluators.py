@@ -52,3 +52,20 @@ class Environment:
 
 def environment(preset: str, overrides: dict[str, Any]) -> Environment:
     return Environment(preset, overrides)
+
+
+class FailsPushing(BumpEvaluator):
+    """The bump evaluator, failing every run in pushing mode."""
+
+    version = "test-fails-pushing-1"
+
+    def _one(self, point: dict[str, Any]) -> dict[str, Any]:
+        from optimise.evaluator import EvaluationError
+
+        if point.get("loading_mode") == "pushing":
+            raise EvaluationError("pushing always fails here")
+        return super()._one(point)
+
+
+def fails_pushing(preset: str, overrides: dict[str, Any]) -> FailsPushing:
+    return FailsPushing(preset, overrides)

@@ -1,0 +1,272 @@
+"""Nothing lost to a bad path, a torn file or a second process (issue 17 items 2, 3, 5, 6):
+corrupt cache entries / bookkeeping files / torn journal lines count as missing, a lock per
+results directory, relocatable directories, paths checked before any work, invalid analytic
+design spaces refused, groups whose runs all fail get no recommendation."""
+from __future__ import annotations
+
+import copy
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from studies.cache import CorruptFileWarning
+from studies.config import parse_config
+from studies.lock import LOCK_FILE, StudyLocked
+from studies.runner import GROUP_FAILED, StudyRunner, resume_study, run_study
+
+HERE = Path(__file__).parent
+REPO = HERE.parent.parent
+
+TINY = {
+    "study": {"name": "tiny", "seed": 5},
+    "design": {"continuous": {"barrel_ratio": [0.33, 0.95]},
+               "categorical": {"loading_mode": ["ejection", "pushing"]}},
+    "dem": {"evaluator": "analytic:bump"},
+    "doe": {"n": 4},
+    "surrogate": {"options": {"n_restarts": 0}},
+    "optimise": {"n_trials": 16, "replicates": 1, "budget": 10, "max_iterations": 1,
+                 "pareto": {"enabled": False}},
+    "execution": {"jobs": 1, "retries": 0},
+    "outputs": {"plots": False, "report": False},
+}
+
+
+def tiny(**patch) -> dict:  # noqa: ANN003
+    d = copy.deepcopy(TINY)
+    for dotted, v in patch.items():
+        *path, key = dotted.split("__")
+        t = d
+        for p in path:
+            t = t.setdefault(p, {})
+        t[key] = v
+    return d
+
+
+def drumopt(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1",
+           "PYTHONPATH": os.pathsep.join([str(HERE), str(REPO), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "-m", "studies.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def write_toml(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+TOML = '''[study]
+name = "t"
+seed = 5
+[design.continuous]
+barrel_ratio = {br}
+[design.categorical]
+loading_mode = {modes}
+[dem]
+evaluator = "analytic:{ev}"
+overrides = {overrides}
+[doe]
+n = 4
+[surrogate]
+options = {{ n_restarts = 0 }}
+[optimise]
+budget = 8
+n_trials = 16
+pareto = {{ enabled = false }}
+[execution]
+jobs = 1
+retries = 0
+[outputs]
+plots = false
+report = false
+'''
+
+
+def toml(br="[0.33, 0.95]", modes='["ejection", "pushing"]', ev="bump", overrides="{}") -> str:
+    return TOML.format(br=br, modes=modes, ev=ev, overrides=overrides)
+
+
+# --------------------------------------------------------------------------- corruption
+
+
+def test_corrupt_cache_entries_are_set_aside_and_redone(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    first = run_study(parse_config(tiny()), out, progress=False)
+    entries = sorted((out / "cache").glob("??/*.json"))
+    assert len(entries) == len(first.runs) >= 8
+    entries[0].write_bytes(os.urandom(200) + b"\xff\xfe")           # random bytes
+    entries[1].write_text("[1, 2, 3]")                             # a JSON list
+    e = json.loads(entries[2].read_text())
+    del e["result"]["status"]
+    entries[2].write_text(json.dumps(e))                           # no result.status
+    with pytest.warns(CorruptFileWarning) as caught:
+        again = resume_study(out, progress=False)
+    assert again.executed == 3 and again.from_cache == len(first.runs) - 3
+    named = " ".join(str(w.message) for w in caught)
+    for p in entries[:3]:
+        assert str(p) in named
+    assert len(list((out / "cache").glob("??/*.corrupt-*"))) == 3
+    pd.testing.assert_frame_equal(again.runs.drop(columns="wall_time_s"),
+                                  first.runs.drop(columns="wall_time_s"))
+
+
+def test_torn_journal_line_is_repaired_on_every_resume(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    run_study(parse_config(tiny()), out, progress=False)
+    journal = out / "optuna.journal"
+    intact = journal.read_bytes()
+    assert intact.endswith(b"\n")
+    journal.write_bytes(intact + b'{"op_code": 4, "worker_id": "ab')  # a kill mid-write
+    with pytest.warns(UserWarning, match="torn by a kill"):
+        resume_study(out, progress=False)
+    assert journal.read_bytes().endswith(b"\n")
+    assert len(list(out.glob("optuna.journal.corrupt-*"))) == 1
+    for line in journal.read_bytes().splitlines():
+        json.loads(line)  # every line whole
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        resume_study(out, progress=False)  # the second resume: no repair needed, no error
+
+
+def test_unreadable_bookkeeping_files_are_set_aside(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    run_study(parse_config(tiny()), out, progress=False)
+    (out / "config.resolved.json").write_text("{not json")
+    (out / "run.json").write_bytes(b"\x00\x01garbage")
+    (out / "state.json").write_text('"a string"')
+    r = drumopt("study", "status", "s", cwd=tmp_path)
+    assert r.returncode == 2 and "state.json" in r.stderr and "Traceback" not in r.stderr
+    with pytest.warns(CorruptFileWarning) as caught:
+        again = resume_study(out, progress=False)
+    assert again.executed == 0
+    text = " ".join(str(w.message) for w in caught)
+    assert "config.resolved.json" in text and "run.json" in text
+    assert json.loads((out / "state.json").read_text())["status"] == "complete"
+
+
+# --------------------------------------------------------------------------- lock, relocation
+
+
+def test_moved_results_directory_resumes_from_its_own_cache(tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    first = run_study(parse_config(tiny()), a, progress=False)
+    info = json.loads((a / "run.json").read_text())
+    assert info["cache_dir"] == "cache" and str(tmp_path) not in json.dumps(info)
+    shutil.move(a, b)
+    again = resume_study(b, progress=False)
+    assert again.executed == 0 and again.from_cache == len(first.runs)
+    assert not a.exists()
+
+
+def test_live_lock_refuses_a_second_study(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    out.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / LOCK_FILE).write_text(json.dumps({"pid": holder.pid, "host": socket.gethostname(),
+                                                 "started": "now"}))
+        with pytest.raises(StudyLocked, match=rf"in use by process {holder.pid} on"):
+            run_study(parse_config(tiny()), out, progress=False)
+        assert not (out / "runs.csv").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone: the lock is stale, taken over with a warning
+    with pytest.warns(CorruptFileWarning, match="stale lock"):
+        res = run_study(parse_config(tiny()), out, progress=False)
+    assert res.executed > 0 and not (out / LOCK_FILE).exists()  # released at the end
+
+
+def test_lock_of_another_host_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / LOCK_FILE).write_text(json.dumps({"pid": 1, "host": "elsewhere.example", "started": "x"}))
+    r = drumopt("study", "run", str(REPO / "studies" / "ci.toml"), "--out", "s", "--quiet", cwd=tmp_path)
+    assert r.returncode == 2 and "elsewhere.example" in r.stderr and "delete" in r.stderr
+
+
+# --------------------------------------------------------------------------- paths, before any work
+
+
+def test_output_paths_are_checked_before_any_work(tmp_path: Path) -> None:
+    study = write_toml(tmp_path / "s.toml", toml())
+    (tmp_path / "file").write_text("mine")
+    r = drumopt("study", "run", "s.toml", "--out", "file", "--quiet", cwd=tmp_path)
+    assert r.returncode == 2 and "file exists and is not a directory" in r.stderr
+    assert (tmp_path / "file").read_text() == "mine"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "report.md").write_text("my notes")
+    r = drumopt("study", "run", "s.toml", "--out", "mine", "--quiet", cwd=tmp_path)
+    assert r.returncode == 2 and "not a study results directory" in r.stderr and "report.md" in r.stderr
+    assert (mine / "report.md").read_text() == "my notes" and not (mine / "runs.csv").exists()
+    r = drumopt("study", "run", "mine", cwd=tmp_path)
+    assert r.returncode == 2 and "mine is a directory; give a study TOML file" in r.stderr
+    r = drumopt("study", "resume", "s.toml", cwd=tmp_path)
+    assert r.returncode == 2 and "is a file, not a results directory" in r.stderr
+    assert "Traceback" not in r.stderr and study.exists()
+
+
+# --------------------------------------------------------------------------- evaluators, failures
+
+
+def test_analytic_evaluator_refuses_an_invalid_design_space(tmp_path: Path) -> None:
+    write_toml(tmp_path / "s.toml", toml(br="[0.33, 1.5]", modes='["ejection", "sideways"]'))
+    for cmd in (["study", "validate", "s.toml"], ["study", "run", "s.toml", "--out", "r", "--quiet"]):
+        r = drumopt(*cmd, cwd=tmp_path)
+        assert r.returncode == 2, r.stdout + r.stderr
+        assert "design.continuous.barrel_ratio: [0.33, 1.5] leaves the allowed range (0, 0.95]" in r.stderr
+        assert "'sideways' not allowed (allowed: ejection, pushing)" in r.stderr
+    assert not (tmp_path / "r" / "runs.csv").exists()
+
+
+def test_study_whose_runs_all_fail_exits_non_zero(tmp_path: Path) -> None:
+    write_toml(tmp_path / "s.toml", toml(ev="flaky", overrides="{ fail_rate = 1.0 }"))
+    r = drumopt("study", "run", "s.toml", "--out", "r", "--quiet", cwd=tmp_path)
+    assert r.returncode == 1, r.stderr
+    assert "every one of the 8 design-of-experiments runs failed" in r.stderr
+    assert json.loads((tmp_path / "r" / "state.json").read_text())["status"] == "failed"
+    assert not (tmp_path / "r" / "recommendations.csv").exists()
+
+
+def test_a_group_whose_runs_all_fail_gets_no_recommendation(tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001
+    cfg = parse_config(tiny(dem__evaluator="python:study_test_evaluators:fails_pushing"))
+    monkeypatch.syspath_prepend(str(HERE))
+    res = run_study(cfg, tmp_path / "r", progress=False, allow_python_evaluator=True)
+    recs = res.recommendations.set_index("group")
+    assert recs.loc["pushing", "status"] == GROUP_FAILED
+    assert pd.isna(recs.loc["pushing"].get("predicted_mean", float("nan")))
+    assert recs.loc["ejection", "confirmed_mean"] == recs.loc["ejection", "confirmed_mean"]  # not NaN
+    confirm = res.runs[res.runs["stage"] == "confirm"]
+    assert len(confirm) and (confirm["group"] == "ejection").all()  # no budget spent on pushing
+
+
+def test_cache_key_hashes_the_resolved_config(tmp_path: Path) -> None:
+    from studies.evaluators import ShearerEvaluator
+
+    resolved = ShearerEvaluator("smoke").resolved_config(
+        {"barrel_ratio": 0.6, "loading_mode": "pushing", "seed": 3})
+    drum = resolved["config"]["drum"]
+    assert drum["barrel_ratio"] == 0.6 and "vane_diameter" in drum and resolved["seed"] == 3
+
+    class Ev:  # stands in for an evaluator whose preset value was edited
+        def __init__(self, v: float) -> None:
+            self.v = v
+
+        def resolved_config(self, point: dict) -> dict:
+            return {"vane_diameter": self.v, **point}
+
+    runner = StudyRunner(parse_config(tiny()), tmp_path / "k", progress=False)
+    design = {"barrel_ratio": 0.5, "loading_mode": "ejection"}
+    runner._ev = Ev(0.30)
+    a = runner._spec("doe", 0, 0, 0, 0, design)
+    runner._ev = Ev(0.31)
+    b = runner._spec("doe", 0, 0, 0, 0, design)
+    assert a.seed == b.seed and a.key != b.key and a.config["resolved"]["vane_diameter"] == 0.30
