@@ -91,11 +91,24 @@ def atomic_write_text(path: Path, text: str) -> None:
         raise
 
 
-class RunCache:
-    """A directory of ``<key[:2]>/<key>.json`` entries: ``{"key", "config", "result"}``."""
+def run_result_problem(result: dict[str, Any]) -> str | None:
+    """Why ``result`` is not a study run's result (an executor Outcome), None if it is."""
+    if result.get("status") not in ("ok", "failed"):
+        return "has no result with a status (ok / failed)"
+    if result["status"] == "ok" and not isinstance(result.get("outputs"), dict):
+        return "an ok result without outputs"
+    return None
 
-    def __init__(self, root: str | Path) -> None:
+
+class RunCache:
+    """A directory of ``<key[:2]>/<key>.json`` entries: ``{"key", "config", "result"}``.
+
+    ``check(result)`` says what is wrong with a result read back (None: nothing), e.g.
+    :func:`run_result_problem`; such an entry is set aside like an unreadable one."""
+
+    def __init__(self, root: str | Path, check: Any = None) -> None:
         self.root = Path(root)
+        self.check = check
 
     def path(self, key: str) -> Path:
         return self.root / key[:2] / f"{key}.json"
@@ -111,11 +124,12 @@ class RunCache:
         if entry.get("key") != key:
             set_aside(path, f"is not the entry of run {key[:12]}... (its key is {str(entry.get('key'))[:12]!r})")
             return None
-        if not isinstance(result, dict) or result.get("status") not in ("ok", "failed"):
-            set_aside(path, "has no result with a status (ok / failed)")
+        if not isinstance(result, dict):
+            set_aside(path, "has no result table")
             return None
-        if result["status"] == "ok" and not isinstance(result.get("outputs"), dict):
-            set_aside(path, "an ok result without outputs")
+        problem = self.check(result) if self.check is not None else None
+        if problem:
+            set_aside(path, problem)
             return None
         return result
 

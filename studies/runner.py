@@ -49,7 +49,8 @@ from optimise.confirm import ConfirmationLoop, LoopSettings, Request
 from optimise.search import Bound, Candidate, group_label, pareto_front, recommend
 from optimise.storage import open_storage
 from studies import report as _report
-from studies.cache import RunCache, atomic_write_text, code_version, read_json, run_key
+from studies.cache import (RunCache, atomic_write_text, code_version, read_json, run_key,
+                           run_result_problem)
 from studies.config import StudyConfig, canonical_json, load_config
 from studies.doe import derive_seed, design_points, run_seed, STAGES
 from studies.evaluators import check_available, evaluator_version, is_analytic
@@ -225,7 +226,7 @@ class StudyRunner:
         self.surrogate_factory = surrogate_factory or default_surrogate_factory
         self.retry_failed = retry_failed
         cdir = cache_dir or cfg.execution.cache_dir or (self.out / "cache")
-        self.cache = RunCache(Path(cdir).resolve())
+        self.cache = RunCache(Path(cdir).resolve(), check=run_result_problem)
         self.records: dict[int, dict[str, Any]] = {}
         self.specs: list[RunSpec] = []
         self.executed = 0
