@@ -112,16 +112,18 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{s['preset']} {s['loading_mode']}, Dg/Dy = {s['barrel_ratio']:g}, alpha = {s['helical_angle']:g} deg, "
           f"seed {s['seed']}: {s['simulated_time']:.3g} s simulated in {s['wall_time_s']:.1f} s wall "
           f"({s['steps']} steps of {s['dt']:.3g} s; E = {s['youngs_modulus']:.3g} Pa)")
-    w = s["steady_window"]
-    print(f"  loading rate {f(s['loading_rate'])} % (cumulative), steady {f(s['steady_loading_rate'])} % over "
-          f"{w[0]:g}-{w[1]:g} s ({'steady' if s['steady'] else 'NOT steady'}); axial velocity "
-          f"{f(s['axial_velocity'], '.3f')} m/s")
-    zm = s["zone_mass"]
-    print(f"  excavated {s['excavated_mass']:.3g} kg ({s['n_excavated']} of {s['n_particles']} particles): "
-          + ", ".join(f"{k} {v:.3g} kg" for k, v in zm.items()))
-    print("  loading rate per section (face → end plate): "
-          + " ".join(f(x, ".0f") for x in s["section_loading_rate"]) + " %; filling rate input "
-          f"{f(s['filling_rate']['input'])} %, conveying {f(s['filling_rate']['conveying'])} %")
+    w, iv, fate = s["steady_info"]["window"], s["loading_rate_interval"], s["fate"]
+    print(f"  loading rate {f(s['loading_rate'])} % [{f(iv[0])}, {f(iv[1])}] (fate-based, by count, over "
+          f"{w[0]:g}-{w[1]:g} s: {'steady' if s['steady'] else 'NOT steady: ' + s['steady_info']['reason']}); "
+          f"by mass {f(s['loading_rate_mass'])} %; cumulative {f(s['loading_rate_cumulative'])} %")
+    print(f"  axial velocity {f(s['axial_velocity'], '.3f')} m/s; cut coal by fate over the run: "
+          + ", ".join(f"{k} {int(v)}" for k, v in fate["run"]["count"].items() if k != "none")
+          + f"; in the drum at the end {fate['in_drum_at_end']['count']}, loosened (not counted) "
+          f"{fate['loosened']['count']}")
+    print("  section share (face → end plate): " + " ".join(f(x, ".1f") for x in s["section_share"])
+          + " %; filling rate " + ", ".join(f"{k} {f(v)} %" for k, v in s["filling_rate"].items()))
+    if s["scale"].get("scope"):
+        print(f"  scale: {s['scale']['scope']}")
     print(f"wrote {args.out}/summary.json, timeseries.csv, final.png" + (", vtk/series.pvd" if args.vtk else ""))
     return 0
 

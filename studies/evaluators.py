@@ -243,7 +243,7 @@ class ShearerEvaluator:
     the surrogate's outputs (``loading_rate`` [%], ``axial_velocity`` [m/s]).
     """
 
-    NOT_METRICS = ("config", "build", "versions", "overrides", "steady_info", "preset", "barrel_ratio",
+    NOT_METRICS = ("config", "build", "versions", "overrides", "steady_info", "scale", "preset", "barrel_ratio",
                    "helical_angle", "loading_mode", "seed")
 
     def __init__(self, preset: str = "smoke", overrides: dict[str, Any] | None = None) -> None:
@@ -297,7 +297,10 @@ class ShearerEvaluator:
             self._run = _import_shearer().run_scenario
         out = []
         for p in points:
-            summary = self._run(self.scenario_config(p))
+            cfg = self.scenario_config(p)
+            if p.get("attempt"):  # a retry: the scenario draws another drum start phase (recorded)
+                cfg["attempt"] = int(p["attempt"])
+            summary = self._run(cfg)
             if not isinstance(summary, dict):
                 raise EvaluationError(f"run_scenario returned {type(summary).__name__}, not a dict")
             # the metrics, not the echo of the inputs (the resolved config is the cache key's)

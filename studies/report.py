@@ -190,6 +190,23 @@ def markdown_table(df: pd.DataFrame, columns: list[str] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _scale_lines(cfg: StudyConfig, runs: pd.DataFrame) -> list[str]:
+    """What the DEM preset's answers hold for, and how many runs measured a steady cut."""
+    from dem.shearer.config import PRESET_SCOPE
+
+    lines = []
+    scope = PRESET_SCOPE.get(cfg.dem.preset)
+    if scope:
+        lines.append(f"> **Scale**: preset `{cfg.dem.preset}` — {scope}.")
+    if len(runs) and "steady" in runs:
+        ok = runs[runs["status"] == "ok"] if "status" in runs else runs
+        n_steady = int(ok["steady"].astype(str).str.lower().isin(["true", "1", "1.0"]).sum())
+        lines.append(f"> **Steady cut**: {n_steady} of {len(ok)} finished runs passed the steadiness test "
+                     "(`steady` in `runs.csv`; the loading rate of a run that did not is its fate-based rate "
+                     "over the window all the same, with a wider interval).")
+    return lines + [""] if lines else []
+
+
 def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                  recs: pd.DataFrame, hist: pd.DataFrame, pareto: pd.DataFrame,
                  status: dict[str, str], manifest: dict[str, Any] | None = None) -> Path:
@@ -205,6 +222,8 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
     if cfg.dem.evaluator.startswith("analytic:"):
         lines += [f"> **Analytic evaluator** (`{cfg.dem.evaluator}`): these numbers come from a "
                   "test function with a known optimum, not from the DEM.", ""]
+    else:
+        lines += _scale_lines(cfg, runs)
     cont = ", ".join(f"{k} ∈ [{lo:g}, {hi:g}]" for k, (lo, hi) in cfg.design.continuous.items())
     cat = ", ".join(f"{k} ∈ {v}" for k, v in cfg.design.categorical.items()) or "none"
     fixed = ", ".join(f"{k} = {v}" for k, v in cfg.design.fixed.items()) or "none"

@@ -9,8 +9,10 @@
    the floor, so the wall starts touching but stress-free (radii change by ~1–3 %). The
    result is cached on disk (``$DRUMOPT_CACHE`` or ``~/.cache/drumopt``) under the hash of
    everything it depends on, so a second run does not rebuild it.
-2. **Pocket**: the particles inside the drum's cutting circle at t = 0 (``drum.start_embedment``)
-   are removed — that coal has been cut before the run starts.
+2. **Pocket**: the particles inside the envelope the drum has swept by t = 0 are removed — that
+   coal has been cut before the run starts. With ``drum.start_engagement = 1`` (the default) the
+   wall starts at the drum axis, and the face ahead of the drum is the front half of the cutting
+   circle: the drum cuts at full height from the first step, as along a face already under way.
 3. **Bonds**: every pair closer than ``bonds.gap`` × the smallest radius is glued with
    parallel bonds (:meth:`dem.Simulation.add_bonds`).
 4. **Held and sleeping**: every wall particle starts frozen (held, no cost); the run wakes
@@ -159,10 +161,39 @@ def find_neighbours(positions: np.ndarray, radii: np.ndarray, gap: float) -> tup
 
 
 def pocket_mask(cfg: ShearerConfig, positions: np.ndarray, radii: np.ndarray, phase_margin: float = 0.0) -> np.ndarray:
-    """Particles within reach of the drum's cutting circle at t = 0 (removed before the run)."""
-    xc, _, zc = cfg.drum_center
-    rho = np.hypot(positions[:, 0] - xc, positions[:, 2] - zc)
-    return rho < cfg.cutting_radius + radii + phase_margin
+    """Particles reaching into the envelope the cutting circle has swept by t = 0
+    (:func:`dem.shearer.metrics.swept_distance`): the coal already cut, removed before the run."""
+    from .metrics import swept_distance
+
+    return swept_distance(cfg, positions, 0.0) < cfg.cutting_radius + radii + phase_margin
+
+
+def gap_fill(cfg: ShearerConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Loose coal in the gap behind the drum at t = 0 (``conveyor.prefill_gap``): along a cut
+    under way the gap between the face and the conveyor's near sidewall is full of coal the
+    drum has already cut, and new coal spills over it into the conveyor; an empty gap would
+    make its filling part of every measurement. Spheres of the coal's radii on a loose cubic
+    lattice (spacing 2.05 × the largest radius), over x from one cutting diameter behind the
+    axis to the axis, −gap < y < 0, up to the near sidewall's top. They are not wall coal:
+    they are never counted as cut. Returns positions (n, 3) m and radii (n,) m."""
+    c, co = cfg.conveyor, cfg.coal
+    r_max = co.radius * (1.0 + co.radius_spread)
+    a = 2.05 * r_max
+    xc = cfg.drum_center[0]
+
+    def axis(lo: float, hi: float) -> np.ndarray:
+        n = int(math.floor((hi - lo - 2.0 * r_max) / a)) + 1
+        return lo + r_max + a * np.arange(max(n, 0)) + 0.5 * ((hi - lo - 2.0 * r_max) - a * (max(n, 1) - 1))
+
+    xs = axis(xc - 2.0 * cfg.cutting_radius, xc)
+    ys = axis(-c.gap, 0.0)
+    zs = axis(0.0, c.sidewall_height)
+    if not (xs.size and ys.size and zs.size):
+        return np.zeros((0, 3)), np.zeros(0)
+    gx, gy, gz = np.meshgrid(xs, ys, zs, indexing="ij")
+    pos = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    rad = co.radius * (1.0 + co.radius_spread * rng.uniform(-1.0, 1.0, pos.shape[0]))
+    return pos, rad
 
 
 def wake(cfg: ShearerConfig, positions: np.ndarray, t: float, margin: float) -> np.ndarray:

@@ -32,6 +32,7 @@ from typing import Any
 __all__ = [
     "LOADING_MODES",
     "PRESETS",
+    "PRESET_SCOPE",
     "ConfigError",
     "DrumConfig",
     "PicksConfig",
@@ -75,7 +76,7 @@ class DrumConfig:
     rpm: float = 45.0  # rev/min; the sense of rotation follows loading_mode
     min_vane_height: float = 0.020  # smallest allowed (Dy - Dg)/2
     floor_clearance: float = 0.010  # lowest pick tip above the floor
-    start_embedment: float = 0.0  # how far the cutting circle reaches into the wall at t = 0
+    start_engagement: float = 1.0  # how far the drum is sumped in at t = 0: 1 = fully engaged (a steady cut), 0 = tangent
 
     @property
     def barrel_diameter(self) -> float:
@@ -146,6 +147,7 @@ class ConveyorConfig:
     sidewall_height: float = 0.25  # near (face-side) sidewall top above the floor
     far_sidewall_height: float = 0.45  # far (spill plate) sidewall top above the floor
     sidewall_thickness: float = 0.020
+    prefill_gap: bool = True  # the gap behind the drum axis starts full of loose coal (a cut under way)
 
 
 @dataclass(frozen=True)
@@ -189,9 +191,10 @@ class ZonesConfig:
 class MetricsConfig:
     """Metric settings (s, kg/m³)."""
 
-    steady_window_start: float = 5.0
+    steady_window_start: float = 4.0  # earliest start of the steady window (its start is chosen by MSER)
     steady_window_end: float = 10.0
     bulk_density: float = 850.0  # rho_bulk of loose coal for the filling rate (seed Eq. 3)
+    rest_speed: float = 0.05  # m/s: cut coal out of the drum's reach and slower than this has a fate
 
 
 @dataclass(frozen=True)
@@ -296,9 +299,12 @@ class ShearerConfig:
 
     @property
     def coal_wall_bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """(lo, hi) corners of the coal wall box, m; it starts where the cutting circle,
-        less ``drum.start_embedment``, reaches."""
-        x0 = self.cutting_radius - self.drum.start_embedment
+        """(lo, hi) corners of the coal wall box, m. It starts at x = R_c·(1 − e), e =
+        ``drum.start_engagement``: at e = 1 (the default) the face ahead of the drum is the
+        front half of its cutting circle, as in a cut along the face already under way (the
+        swept pocket is removed: :func:`dem.shearer.coal_wall.pocket_mask`); at e = 0 the
+        wall is tangent to the circle (a sump-in from outside the seam)."""
+        x0 = self.cutting_radius * (1.0 - self.drum.start_engagement)
         w = self.coal_wall
         return (x0, 0.0, 0.0), (x0 + w.length, w.depth, w.height)
 
@@ -334,9 +340,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "haulage_speed": 1.65,
         "drum": dict(vane_diameter=0.30, width=0.15, barrel_ratio=0.5, helical_angle=15.0, n_vanes=3,
                      vane_thickness=0.010, end_plate_thickness=0.012, rpm=45.0, min_vane_height=0.010,
-                     floor_clearance=0.005, start_embedment=0.08),
+                     floor_clearance=0.005),
         "picks": dict(per_vane=2, end_plate=4, protrusion=0.020, size=0.012, tip_ratio=0.4),
-        "coal_wall": dict(length=0.30, depth=0.15, height=0.36),
+        "coal_wall": dict(length=0.45, depth=0.15, height=0.36),
         "conveyor": dict(gap=0.05, width=0.20, pan_height=0.03, pan_thickness=0.008, sidewall_height=0.08,
                          far_sidewall_height=0.15, sidewall_thickness=0.008),
         "ranging_arm": dict(length=0.35, thickness=0.06, height=0.08, clearance=0.005),
@@ -353,7 +359,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "haulage_speed": 1.0,
         "drum": dict(vane_diameter=0.42, width=0.45, barrel_ratio=0.5, helical_angle=15.0, n_vanes=3,
                      vane_thickness=0.015, end_plate_thickness=0.020, rpm=45.0, min_vane_height=0.010,
-                     floor_clearance=0.005, start_embedment=0.0),
+                     floor_clearance=0.005),
         "picks": dict(per_vane=4, end_plate=6, protrusion=0.030, size=0.015, tip_ratio=0.4),
         "coal_wall": dict(length=0.60, depth=0.45, height=0.525),
         "conveyor": dict(gap=0.05, width=0.35, pan_height=0.05, pan_thickness=0.010, sidewall_height=0.125,
@@ -372,6 +378,18 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+# what each preset's answers hold for (reported in every run summary and study report)
+PRESET_SCOPE: dict[str, str] = {
+    "paper": ("full scale, the source study's model: the preset whose answers are design answers"),
+    "lab": ("the source study's 1:2 test bench (Dy 0.42 m, 45 rpm, 1 m/min): it is not dynamically similar to "
+            "the full-scale drum (Froude number 0.48 against 1.02); its answers are about the bench, not a "
+            "full-scale design"),
+    "smoke": ("a 0.30 m test drum for tests and CI (Froude number 0.34 against 1.02 at full scale, 2 s of cut): "
+              "its trends have not been shown to carry to full scale; do not read its recommendation as a "
+              "design answer"),
+}
+
+
 # --------------------------------------------------------------------------- rules
 
 # key -> (lo, hi, lo_inclusive, hi_inclusive); None = unbounded
@@ -387,7 +405,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "drum.rpm": (0.0, None, False, False),
     "drum.min_vane_height": (0.0, None, False, False),
     "drum.floor_clearance": (0.0, None, True, False),
-    "drum.start_embedment": (0.0, None, True, False),
+    "drum.start_engagement": (0.0, 1.0, True, True),
     "picks.per_vane": (0, None, True, False),
     "picks.end_plate": (0, None, True, False),
     "picks.protrusion": (0.0, None, False, False),
@@ -418,6 +436,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "metrics.steady_window_start": (0.0, None, True, False),
     "metrics.steady_window_end": (0.0, None, False, False),
     "metrics.bulk_density": (0.0, None, False, False),
+    "metrics.rest_speed": (0.0, None, False, False),
     "run.duration": (0.0, None, False, False),
     "run.dt_fraction": (0.0, 1.0, False, True),
     "run.sample_interval": (0.0, None, False, False),
@@ -436,6 +455,11 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "bonds.gap": (0.0, 0.25, True, True),
     "bonds.damping": (0.0, 1.0, True, True),
 }
+
+# keys of earlier versions: what replaced them (an old config gets this, not "unknown key")
+_RENAMED = {"drum.start_embedment": "drum.start_engagement (a fraction of the cutting radius: 1 = fully "
+                                    "engaged at t = 0, the steady cut; 0 = the wall tangent to the cutting circle)"}
+
 
 @functools.lru_cache(maxsize=1)
 def _leaf_types() -> dict[str, type]:
@@ -541,6 +565,9 @@ def _apply(base: ShearerConfig, flat: Mapping[str, Any]) -> ShearerConfig:
     """``base`` with the dotted-key values of ``flat`` applied, then validated."""
     leaf = {k: t for k, t in _leaf_types().items() if k != "preset"}
     unknown = sorted(k for k in flat if k not in leaf)
+    renamed = [f"{k} was replaced by {_RENAMED[k]}" for k in unknown if k in _RENAMED]
+    if renamed:
+        raise ConfigError("; ".join(renamed))
     if unknown:
         raise ConfigError(
             f"unknown shearer config key(s) {', '.join(unknown)}; allowed keys: {', '.join(sorted(leaf))}")
@@ -683,14 +710,14 @@ def _geometry_errors(cfg: ShearerConfig) -> list[str]:
     if w.height < top:
         err.append(f"coal_wall.height = {w.height:g} m is below the top of the cutting circle {top:.4g} m "
                    f"(drum.floor_clearance + 2 × (Dy/2 + picks.protrusion)): coal_wall.height must be >= {top:.4g} m")
-    if d.start_embedment > Rc:
-        err.append(f"drum.start_embedment = {d.start_embedment:g} m must lie in [0, {Rc:.4g}] "
-                   f"(the cutting radius Dy/2 + picks.protrusion)")
     travel = cfg.haulage_velocity * cfg.run.duration
-    if d.start_embedment + travel > w.length:
-        err.append(f"coal_wall.length = {w.length:g} m is shorter than the drum's cut over the run "
-                   f"(drum.start_embedment + haulage_speed × run.duration = {d.start_embedment + travel:.4g} m): "
-                   f"coal_wall.length must be >= {d.start_embedment + travel:.4g} m")
+    # the wall must reach one cutting radius beyond the cutting circle's front at the end of the
+    # run: a thinner remnant at the wall's free end was seen to crumble into the cut (smoke, 0.05 m)
+    need = d.start_engagement * Rc + travel + Rc
+    if need > w.length + 1e-12:
+        err.append(f"coal_wall.length = {w.length:g} m is shorter than the drum's cut over the run plus one "
+                   f"cutting radius of wall beyond it (drum.start_engagement × R_c + haulage_speed × run.duration "
+                   f"+ R_c = {need:.4g} m): coal_wall.length must be >= {need:.4g} m")
     # conveyor
     if c.pan_thickness > c.pan_height:
         err.append(f"conveyor.pan_thickness = {c.pan_thickness:g} m must be <= conveyor.pan_height = "

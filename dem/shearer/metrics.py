@@ -24,6 +24,12 @@ Excavated particles (DESIGN §3.3, :func:`excavated`): lost all their bonds (hav
 least one at creation) or moved more than one diameter from where they were created.
 Mass-based figures use ``masses``; passing ``masses=None`` counts particles instead (the
 seed's definition; equal to the mass figure for a monodisperse wall).
+
+The loading rate (DESIGN §4) counts the **cut** coal — origin inside the envelope the cutting
+circle has swept (:func:`in_swept_envelope`), plus crushed fines — by its **fate** once it
+leaves the drum's reach (:func:`update_fates`: conveyor, gap, drum track, other, crushed),
+over a steady window, with a batch-means interval and a trend test
+(:func:`steady_fate_rate`).
 """
 from __future__ import annotations
 
@@ -47,18 +53,30 @@ __all__ = [
     "zone_masses",
     "loading_rate",
     "loading_rate_count",
-    "steady_loading_rate",
+    "inflow_loading_rate",
+    "FATE_NONE",
+    "CRUSHED",
+    "FATE_NAMES",
+    "swept_distance",
+    "in_swept_envelope",
+    "within_reach",
+    "update_fates",
+    "fate_totals",
+    "steady_fate_rate",
+    "section_share",
+    "scale_numbers",
     "drum_center_at",
     "in_blade_envelope",
     "axial_velocity",
     "time_average",
-    "section_loading_rate",
     "envelope_volumes",
     "filling_rate",
 ]
 
 CONVEYOR, GAP, DRUM_TRACK, OTHER = 0, 1, 2, 3
 ZONE_NAMES = ("conveyor", "gap", "drum_track", "other")
+FATE_NONE, CRUSHED = -1, 4  # no fate yet; crushed fines (taken out of the run at a pick)
+FATE_NAMES = ZONE_NAMES + ("crushed",)
 
 
 # --------------------------------------------------------------------------- zones
@@ -157,6 +175,178 @@ def loading_rate_count(zone_codes: np.ndarray, excavated: np.ndarray) -> float:
     return loading_rate(zone_codes, None, excavated)
 
 
+# --------------------------------------------------------------------------- cut coal and its fate
+
+
+def swept_distance(cfg: ShearerConfig, positions: np.ndarray, t: float) -> np.ndarray:
+    """Distance (m) in the x–z plane from each point to the path the drum axis has travelled up
+    to time t (s): hypot(max(x − x_c(t), 0), z − z_c). A point is inside the envelope swept by
+    the cutting circle by time t when this is below the cutting radius R_c (for 0 ≤ y ≤ B)."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    c = drum_center_at(cfg, t)
+    return np.hypot(np.maximum(p[:, 0] - c[0], 0.0), p[:, 2] - c[2])
+
+
+def in_swept_envelope(cfg: ShearerConfig, positions: np.ndarray, t: float) -> np.ndarray:
+    """Bool mask: centres inside the envelope the cutting circle has swept by time t (s),
+    over the web depth 0 ≤ y ≤ B: the coal the drum has really cut (its origin positions)."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    return ((swept_distance(cfg, p, t) < cfg.cutting_radius)
+            & (p[:, 1] >= 0.0) & (p[:, 1] <= cfg.drum.width))
+
+
+def within_reach(cfg: ShearerConfig, positions: np.ndarray, t: float, margin: float) -> np.ndarray:
+    """Bool mask: centres the drum may still move at time t (s): within R_c + ``margin`` (m) of
+    its axis and −margin ≤ y ≤ B + margin."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    c = drum_center_at(cfg, t)
+    rho = np.hypot(p[:, 0] - c[0], p[:, 2] - c[2])
+    return (rho < cfg.cutting_radius + margin) & (p[:, 1] >= -margin) & (p[:, 1] <= cfg.drum.width + margin)
+
+
+def update_fates(fate: np.ndarray, fate_time: np.ndarray, codes: np.ndarray, reach: np.ndarray,
+                 speed: np.ndarray, t: float, candidates: np.ndarray, rest_speed: float) -> None:
+    """Update, in place, each particle's fate (int8: a zone code, CRUSHED, or FATE_NONE) and the
+    time it was given (s), from one sample at time t (s).
+
+    Among ``candidates`` (excavated, not crushed): a particle in the conveyor zone gets the fate
+    CONVEYOR at once (coal in the groove is carried away); a particle without a fate, out of the
+    drum's reach (``reach`` False) and at rest (``speed`` < ``rest_speed``, m/s) gets the zone it
+    lies in (GAP, DRUM_TRACK or OTHER). A fated particle that later reaches the conveyor (pushed
+    over the sidewall, say) becomes CONVEYOR and keeps its first fate time, so the time a
+    particle's coal left the drum's reach stays the one it was first counted at."""
+    cand = np.asarray(candidates, dtype=bool) & (fate != CRUSHED)
+    to_conv = cand & (codes == CONVEYOR) & (fate != CONVEYOR)
+    fate_time[to_conv & (fate == FATE_NONE)] = t
+    fate[to_conv] = CONVEYOR
+    settle = cand & (fate == FATE_NONE) & ~np.asarray(reach, dtype=bool) & (np.asarray(speed) < rest_speed)
+    fate[settle] = codes[settle]
+    fate_time[settle] = t
+
+
+def fate_totals(fate: np.ndarray, select: np.ndarray, masses: np.ndarray | None = None) -> dict[str, float]:
+    """``{fate name: count}`` (or kg with ``masses``) over the particles of ``select``; ``none``
+    holds those without a fate."""
+    f = np.asarray(fate)
+    sel = np.asarray(select, dtype=bool)
+    w = _weights(masses, f.shape[0])
+    out = {name: float(w[sel & (f == k)].sum()) for k, name in enumerate(FATE_NAMES)}
+    out["none"] = float(w[sel & (f == FATE_NONE)].sum())
+    return out
+
+
+def _trend_p(x: np.ndarray, y: np.ndarray) -> float:
+    """Two-sided p-value of the least-squares slope of y on x (t-test, n − 2 degrees of
+    freedom); 1 when y is constant."""
+    from scipy import stats
+
+    if np.ptp(y) == 0.0:
+        return 1.0
+    return float(stats.linregress(x, y).pvalue)
+
+
+def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, masses: np.ndarray | None,
+                     start: float, end: float, batch: float, sample_interval: float,
+                     confidence: float = 0.95, alpha: float = 0.05, min_batches: int = 4) -> dict[str, Any]:
+    """Steady loading rate by fate, %, with a confidence interval from batch means.
+
+    The coal counted is the ``cut`` coal (inside the swept envelope, crushed fines included)
+    that got a fate — conveyor, gap, drum track, other, or crushed — at a sample time in
+    (``start``, ``end``] (s); its conveyor share is the loading rate (particle count with
+    ``masses`` None, else mass). Coal without a fate yet (in the drum, in flight) is not in it.
+
+    1. The span is cut into m batches of ``batch`` seconds (a whole number of samples of
+       ``sample_interval`` s); C_k is the conveyor-fated and N_k all fated coal of batch k.
+    2. The ratio estimator R = ΣC_k/ΣN_k has the batch-means standard error
+       √(Σ(C_k − R N_k)²/(m(m − 1)))/N̄ and the ``confidence`` interval R ± t_{m−1}·se.
+    3. ``steady``: at least ``min_batches`` batches, and neither the batch loading rates
+       100·C_k/N_k nor the outflow rate N_k/batch (coal leaving the drum per second) has a
+       linear trend in time that a two-sided t-test of the slope finds at level ``alpha``. A
+       low-power span (few batches, a wide interval) can pass; the interval says how far to
+       trust it. (The start is not chosen from the data: a data-chosen truncation such as
+       MSER was measured to narrow the interval on stationary streams, 89 % coverage for a
+       nominal 95 %.)
+
+    Returns ``value``, ``interval``, ``steady``, ``window`` (s), ``batch_s``, ``n_batches``,
+    ``p_trend_loading``, ``p_trend_outflow``, ``lag1_autocorrelation`` (of the batch rates; near
+    0 when the batches are long enough to be independent), ``n_fated`` and ``reason`` (why not
+    steady; "" if steady).
+    """
+    from scipy import stats
+
+    ft = np.asarray(fate_time, dtype=np.float64)
+    f = np.asarray(fate)
+    sel = np.asarray(cut, dtype=bool) & (f != FATE_NONE)
+    w = _weights(masses, f.shape[0])
+    b = max(1, int(round(batch / sample_interval))) * sample_interval
+    m = int(math.floor((end - start) / b + 1e-9))
+    out: dict[str, Any] = {"value": math.nan, "interval": [math.nan, math.nan], "steady": False,
+                           "window": [start, start + max(m, 0) * b], "batch_s": b, "n_batches": m,
+                           "p_trend_loading": math.nan, "p_trend_outflow": math.nan,
+                           "lag1_autocorrelation": math.nan, "n_fated": 0.0, "confidence": confidence,
+                           "alpha": alpha, "reason": ""}
+    if m < 2:
+        out["reason"] = f"the span ({start:g}, {end:g}] s holds fewer than 2 batches of {b:.3g} s"
+        return out
+    edges = start + b * np.arange(m + 1) + 0.5 * sample_interval  # batch k: sample times in (t0 + k b, t0 + (k+1) b]
+    k = np.searchsorted(edges, ft[sel], side="right") - 1
+    ok = (k >= 0) & (k < m)
+    conv = (f[sel] == CONVEYOR)[ok]
+    ws = w[sel][ok]
+    N = np.bincount(k[ok], weights=ws, minlength=m)
+    C = np.bincount(k[ok], weights=ws * conv, minlength=m)
+    out["n_fated"] = float(N.sum())
+    if N.sum() > 0:
+        out["value"] = 100.0 * float(C.sum() / N.sum())
+    if not np.all(N > 0):
+        out["reason"] = f"{int((N <= 0).sum())} of {m} batches of {b:.3g} s saw no cut coal leave the drum"
+        return out
+    R = float(C.sum() / N.sum())
+    se = math.sqrt(float(((C - R * N) ** 2).sum()) / (m * (m - 1))) / float(N.mean())
+    h = float(stats.t.ppf(0.5 + 0.5 * confidence, m - 1)) * se
+    out["interval"] = [100.0 * (R - h), 100.0 * (R + h)]
+    x = 100.0 * C / N
+    if m >= 3:
+        centres = start + b * (np.arange(m) + 0.5)
+        out["p_trend_loading"] = _trend_p(centres, x)
+        out["p_trend_outflow"] = _trend_p(centres, N / b)
+        xc = x - x.mean()
+        den = float(xc @ xc)
+        out["lag1_autocorrelation"] = float(xc[1:] @ xc[:-1]) / den if den > 0 else 0.0
+    if m < min_batches:
+        out["reason"] = f"{m} batches of {b:.3g} s in the window (the trend test needs >= {min_batches})"
+    elif out["p_trend_loading"] < alpha:
+        out["reason"] = (f"the batch loading rates trend in time (slope t-test p = {out['p_trend_loading']:.3g} "
+                         f"< {alpha:g})")
+    elif out["p_trend_outflow"] < alpha:
+        out["reason"] = (f"the outflow of cut coal from the drum trends in time (slope t-test p = "
+                         f"{out['p_trend_outflow']:.3g} < {alpha:g}): the drum is still filling or emptying")
+    else:
+        out["steady"] = True
+    return out
+
+
+def section_share(origin_y: np.ndarray, fate: np.ndarray, select: np.ndarray, masses: np.ndarray | None,
+                  depth: float, n_sections: int) -> tuple[list[float], list[float]]:
+    """Per web-depth section (by origin y, m; section 0 nearest the face and the conveyor):
+    ``(section_loading_rate, section_share)``, %. Over the particles of ``select`` that have a
+    fate: the loading rate of a section is its conveyor-fated coal over its fated coal (NaN if
+    none); its share is its conveyor-fated coal over all fated coal, so the shares sum to the
+    loading rate (the source study's Table 2 differences are of this kind). Counts if
+    ``masses`` is None."""
+    oy = np.asarray(origin_y, dtype=np.float64).ravel()
+    f = np.asarray(fate)
+    sel = np.asarray(select, dtype=bool) & (f != FATE_NONE) & (oy >= 0.0) & (oy <= depth)
+    w = _weights(masses, oy.shape[0])
+    k = np.clip(np.floor(oy / (depth / n_sections)), 0, n_sections - 1).astype(np.intp)
+    tot = np.bincount(k[sel], weights=w[sel], minlength=n_sections)
+    conv = np.bincount(k[sel], weights=(w * (f == CONVEYOR))[sel], minlength=n_sections)
+    all_ = float(tot.sum())
+    rate = [100.0 * c / s if s > 0 else math.nan for c, s in zip(conv, tot)]
+    share = [100.0 * c / all_ if all_ > 0 else math.nan for c in conv]
+    return rate, share
+
+
 # --------------------------------------------------------------------------- steady loading rate
 
 
@@ -167,21 +357,14 @@ def _slope(t: np.ndarray, y: np.ndarray) -> float:
     return float(tc @ (y - y.mean())) / den if den > 0 else math.nan
 
 
-def steady_loading_rate(times: np.ndarray, conveyor_mass: np.ndarray, excavated_mass: np.ndarray,
-                        window: tuple[float, float], tol: float = 10.0) -> tuple[float, bool, dict[str, Any]]:
-    """Steady loading rate, %: conveyor inflow (kg/s) over excavation rate (kg/s) × 100,
+def inflow_loading_rate(times: np.ndarray, conveyor_mass: np.ndarray, excavated_mass: np.ndarray,
+                        window: tuple[float, float]) -> tuple[float, dict[str, Any]]:
+    """Zone-inflow loading rate, %: conveyor inflow (kg/s) over excavation rate (kg/s) × 100,
     each the least-squares slope of its cumulative series (kg vs s) over the samples with
-    t0 ≤ t ≤ t1 (``window`` = (t0, t1), s).
-
-    Steadiness: the window is split at its time midpoint and the same ratio is computed in
-    each half; the window is steady when the excavation rate is positive overall and in both
-    halves and the two half-window ratios agree within ``tol`` percentage points.
-
-    Returns ``(value, steady, info)``; ``info`` holds the rates, the half-window ratios and a
-    ``reason`` when not steady. Fewer than 2 samples in the window, or no positive excavation
-    rate, gives NaN (steady False); fewer than 2 samples in either half gives the value but
-    steady False (the test cannot be made).
-    """
+    t0 ≤ t ≤ t1 (``window``, s). A secondary figure: it counts loosened coal as excavated and
+    sees coal in the drum only through its rate (the fate-based :func:`steady_fate_rate` is
+    the loading rate). Returns ``(value, info)`` with the two rates; NaN (and ``reason``) when
+    the window holds fewer than 2 sample times or no excavation."""
     t = np.asarray(times, dtype=np.float64).ravel()
     mc = np.asarray(conveyor_mass, dtype=np.float64).ravel()
     me = np.asarray(excavated_mass, dtype=np.float64).ravel()
@@ -190,40 +373,32 @@ def steady_loading_rate(times: np.ndarray, conveyor_mass: np.ndarray, excavated_
                          f"{t.shape[0]}, {mc.shape[0]}, {me.shape[0]}")
     t0, t1 = float(window[0]), float(window[1])
     sel = (t >= t0) & (t <= t1) & np.isfinite(t) & np.isfinite(mc) & np.isfinite(me)
-    info: dict[str, Any] = {"window": (t0, t1), "n_samples": int(sel.sum()), "tol": tol,
-                            "conveyor_rate": math.nan, "excavation_rate": math.nan,
-                            "first_half": math.nan, "second_half": math.nan, "reason": ""}
-    if sel.sum() < 2 or len(np.unique(t[sel])) < 2:
-        info["reason"] = f"too few samples in the window [{t0}, {t1}] s: {int(sel.sum())} (need ≥ 2)"
-        return math.nan, False, info
-    ts, cs, es = t[sel], mc[sel], me[sel]
-    rc, re = _slope(ts, cs), _slope(ts, es)
+    info: dict[str, Any] = {"window": (t0, t1), "conveyor_rate": math.nan, "excavation_rate": math.nan,
+                            "reason": ""}
+    if len(np.unique(t[sel])) < 2:
+        info["reason"] = f"too few samples in the window [{t0}, {t1}] s: {int(sel.sum())} (need >= 2)"
+        return math.nan, info
+    rc, re = _slope(t[sel], mc[sel]), _slope(t[sel], me[sel])
     info["conveyor_rate"], info["excavation_rate"] = rc, re
     if not re > 0:
         info["reason"] = f"no excavation in the window (rate {re:.3g} kg/s)"
-        return math.nan, False, info
-    value = 100.0 * rc / re
-
-    tm = 0.5 * (t0 + t1)
-    halves = []
-    for m in (ts <= tm, ts >= tm):
-        if m.sum() < 2 or len(np.unique(ts[m])) < 2:
-            info["reason"] = "too few samples to test steadiness (need ≥ 2 in each half of the window)"
-            return value, False, info
-        e = _slope(ts[m], es[m])
-        halves.append((100.0 * _slope(ts[m], cs[m]) / e) if e > 0 else math.nan)
-    info["first_half"], info["second_half"] = halves
-    if not all(np.isfinite(halves)):
-        info["reason"] = "no excavation in one half of the window"
-        return value, False, info
-    if abs(halves[1] - halves[0]) > tol:
-        info["reason"] = (f"half-window loading rates differ by {abs(halves[1] - halves[0]):.3g} "
-                          f"percentage points (> {tol})")
-        return value, False, info
-    return value, True, info
+        return math.nan, info
+    return 100.0 * rc / re, info
 
 
 # --------------------------------------------------------------------------- blade envelope
+
+
+def scale_numbers(cfg: ShearerConfig) -> dict[str, float]:
+    """Dimensionless numbers that say how far a scaled drum behaves like the full-scale one:
+    Froude number ω²(Dy/2)/g, haul per revolution (m, and in particle diameters), drum width
+    and particle diameter over Dy, and the vane-passage period 60/(rpm·Z), s."""
+    d = cfg.drum
+    haul = cfg.haulage_velocity * 60.0 / d.rpm
+    return {"froude": d.omega ** 2 * 0.5 * d.vane_diameter / 9.81, "haul_per_revolution_m": haul,
+            "haul_per_revolution_diameters": haul / (2.0 * cfg.coal.radius),
+            "width_over_dy": d.width / d.vane_diameter, "particle_over_dy": 2.0 * cfg.coal.radius / d.vane_diameter,
+            "vane_passage_s": 60.0 / (d.rpm * d.n_vanes)}
 
 
 def drum_center_at(cfg: ShearerConfig, t: float) -> np.ndarray:
@@ -266,26 +441,6 @@ def time_average(times: np.ndarray, values: np.ndarray, window: tuple[float, flo
     return float(v[m].mean()) if m.any() else math.nan
 
 
-# --------------------------------------------------------------------------- sections
-
-
-def section_loading_rate(origin_y: np.ndarray, zone_codes: np.ndarray, masses: np.ndarray | None,
-                         excavated: np.ndarray, depth: float, n_sections: int) -> list[float]:
-    """Loading rate (%) per web-depth section: the wall split in y into ``n_sections`` of
-    width depth/n (m) by each particle's origin y (m); section k holds y ∈ [k·w, (k+1)·w)
-    (the last also y = depth); section 0 (nearest the face and the conveyor) first.
-    Particles created outside [0, depth] are left out; NaN where a section has no
-    excavated mass. Counts if ``masses`` is None."""
-    oy = np.asarray(origin_y, dtype=np.float64).ravel()
-    codes = np.asarray(zone_codes)
-    w = _weights(masses, oy.shape[0]) * np.asarray(excavated, dtype=bool)
-    inside = (oy >= 0.0) & (oy <= depth)
-    k = np.clip(np.floor(oy / (depth / n_sections)), 0, n_sections - 1).astype(np.intp)
-    tot = np.bincount(k[inside], weights=w[inside], minlength=n_sections)
-    conv = np.bincount(k[inside], weights=(w * (codes == CONVEYOR))[inside], minlength=n_sections)
-    return [100.0 * c / s if s > 0 else math.nan for c, s in zip(conv, tot)]
-
-
 # --------------------------------------------------------------------------- filling rate
 
 
@@ -306,31 +461,43 @@ def _vane_area_per_length(cfg: ShearerConfig) -> float:
 def envelope_volumes(cfg: ShearerConfig) -> dict[str, float]:
     """Free volume V_c (m³) of each drum half: the annulus between barrel (Dg/2) and vane
     tips (Dy/2), less the vanes' volume (exact for the modelled helicoid plates of normal
-    thickness t), over the half's axial length. Halves split the width at y = B/2:
-    ``conveying`` y ∈ [0, B/2], ``input`` y ∈ [B/2, B − t_e] (the end plate excluded)."""
+    thickness t), over the half's axial length.
+
+    Axial halves split the width at y = B/2: ``conveying`` y ∈ [0, B/2] (next to the conveyor),
+    ``input`` y ∈ [B/2, B − t_e] (the end plate excluded). Front/rear halves split the annulus
+    at the plane through the axis normal to the haulage: ``front`` x > x_c (facing the uncut
+    coal, where the picks cut), ``rear`` x ≤ x_c; each is half the free volume over 0 ≤ y ≤ B − t_e."""
     d = cfg.drum
     area = math.pi * 0.25 * (d.vane_diameter**2 - d.barrel_diameter**2) - _vane_area_per_length(cfg)
     half = 0.5 * d.width
-    return {"input": area * max(0.0, half - d.end_plate_thickness), "conveying": area * half}
+    full = 0.5 * area * max(0.0, d.width - d.end_plate_thickness)
+    return {"input": area * max(0.0, half - d.end_plate_thickness), "conveying": area * half,
+            "front": full, "rear": full}
 
 
 def filling_rate(positions: np.ndarray, t: float, cfg: ShearerConfig, masses: np.ndarray,
                  bulk_density: float | None = None) -> dict[str, float]:
-    """Filling rate per drum half (seed Eq. 3), %: η = (M/ρ_bulk)/V_c × 100, M the mass (kg)
-    of the particles whose centres lie in the blade envelope in that half at time t (s),
-    ρ_bulk (kg/m³, default ``cfg.metrics.bulk_density``) and V_c from :func:`envelope_volumes`.
+    """Filling rate per drum half (the source study's Eq. 3), %: η = (M/ρ_bulk)/V_c × 100, M the
+    mass (kg) of the particles whose centres lie in the blade envelope in that half at time t
+    (s), ρ_bulk (kg/m³, default ``cfg.metrics.bulk_density``) and V_c from
+    :func:`envelope_volumes`, for both readings of the halves:
 
-    Halves split the drum width at y = B/2: the **input** half (B/2 < y, the end-plate /
-    coal-wall side where coal enters) and the **conveying** half (y ≤ B/2, next to the
-    conveyor)."""
+    * axial — the **input** half (y > B/2, the end-plate end, deep in the seam) and the
+      **conveying** half (y ≤ B/2, next to the conveyor);
+    * front/rear — the **front** half (x > x_c, facing the uncut coal) and the **rear** half.
+
+    The vane volume is taken as spread evenly between front and rear (exact on average over a
+    vane passage)."""
     rho = cfg.metrics.bulk_density if bulk_density is None else float(bulk_density)
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     env = in_blade_envelope(p, t, cfg)
     w = _weights(masses, p.shape[0])
     upper = p[:, 1] > 0.5 * cfg.drum.width
+    front = p[:, 0] > drum_center_at(cfg, t)[0]
     vols = envelope_volumes(cfg)
     out = {}
-    for name, m in (("input", env & upper), ("conveying", env & ~upper)):
+    for name, m in (("input", env & upper), ("conveying", env & ~upper), ("front", env & front),
+                    ("rear", env & ~front)):
         v = vols[name]
         out[name] = 100.0 * float(w[m].sum()) / rho / v if v > 0 else math.nan
     return out

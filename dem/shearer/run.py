@@ -7,11 +7,14 @@ runner's ``dem:shearer`` evaluator call it). One run:
 2. build the scene (drum, ranging arm, conveyor; floor as a plane) with the drum turned
    to a start phase drawn from the seed (uniform over one vane pitch, 2π/Z);
 3. the coal wall (:mod:`dem.shearer.coal_wall`): a cached settled packing, minus the
-   pocket already cut at t = 0, bonded, every particle held until the drum comes near;
+   pocket already cut at t = 0 (the drum starts fully engaged: a cut under way), bonded,
+   every particle held until the drum comes near; the gap behind the drum full of loose coal;
 4. advance in chunks of ``run.sample_interval``: wake the wall particles the drum is about
-   to reach, run, sample the metrics (:mod:`dem.shearer.metrics`);
-5. summarise over the steady window and write ``summary.json``, ``timeseries.csv``,
-   ``final.png`` (and ParaView files with ``vtk``).
+   to reach, run, sample the metrics (:mod:`dem.shearer.metrics`) and give each cut
+   particle that has left the drum's reach its fate;
+5. summarise over the steady window (fate-based loading rate with its interval and
+   steadiness test) and write ``summary.json``, ``timeseries.csv``, ``final.png`` (and
+   ParaView files with ``vtk``).
 
 Same config + same seed ⇒ the same summary (the kernels do not depend on the thread count).
 """
@@ -41,20 +44,24 @@ __all__ = ["run_scenario", "scenario_config", "N_PACKINGS", "SUMMARY_KEYS"]
 N_PACKINGS = 4  # distinct wall packings: a run uses packing (seed mod N_PACKINGS)
 # top-level aliases a study may pass for drum values
 _ALIASES = {"barrel_ratio": "drum.barrel_ratio", "helical_angle": "drum.helical_angle"}
-SUMMARY_KEYS = ("loading_rate", "steady_loading_rate", "axial_velocity", "zone_mass", "section_loading_rate",
-                "filling_rate", "excavated_mass", "n_particles", "dt", "simulated_time", "wall_time_s", "config")
+SUMMARY_KEYS = ("loading_rate", "loading_rate_interval", "steady", "steady_info", "loading_rate_mass",
+                "loading_rate_run", "loading_rate_cumulative", "loading_rate_inflow", "fate", "axial_velocity",
+                "zone_mass", "section_loading_rate", "section_share", "filling_rate", "scale", "excavated_mass",
+                "n_particles", "dt", "simulated_time", "wall_time_s", "config")
 
 
 def scenario_config(config: Mapping[str, Any] | ShearerConfig, seed: int | None = None
                     ) -> tuple[ShearerConfig, int, dict[str, Any]]:
     """``(resolved config, seed, overrides as given)`` from a :class:`ShearerConfig` or a dict
     ``{"preset": ..., "seed": ..., "loading_mode": ..., "barrel_ratio": ..., dotted keys or
-    nested sections ...}`` (the study runner's form)."""
+    nested sections ...}`` (the study runner's form; its ``attempt``, the retry number, is
+    read by :func:`run_scenario`, not here)."""
     if isinstance(config, ShearerConfig):
         return config, int(seed or 0), {}
     if not isinstance(config, Mapping):
         raise ConfigError(f"config must be a mapping or a ShearerConfig, got {type(config).__name__}")
     flat = dict(config)
+    flat.pop("attempt", None)
     preset = flat.pop("preset", "smoke")
     s = flat.pop("seed", seed)
     if seed is not None:
@@ -80,13 +87,15 @@ def _rotate_about_y(v: np.ndarray, center: np.ndarray, phi: float) -> np.ndarray
     return out + center
 
 
-def _build(cfg: ShearerConfig, seed: int):
-    """The Simulation with scene and wall, and the wall's bookkeeping."""
+def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
+    """The Simulation with scene and wall, and the wall's bookkeeping. ``attempt`` > 0 (a retry
+    of a failed run) draws another drum start phase, so that a retry is not the same
+    deterministic run again; the phase is recorded in the summary."""
     from ..coals import load_coal
     from ..materials import Material
     from ..simulation import Simulation
 
-    rng = np.random.default_rng([seed, 0x5EA])
+    rng = np.random.default_rng([seed, 0x5EA] + ([attempt] if attempt else []))
     phase = float(rng.uniform(0.0, 2.0 * math.pi / cfg.drum.n_vanes))
     scene = build_scene(cfg)
     c = cfg.coal
@@ -101,6 +110,11 @@ def _build(cfg: ShearerConfig, seed: int):
     sim.add_spheres(pos, rad, material="coal")
     n_bonds = coal_wall.add_bonds(sim, cfg)
     sim.freeze(np.arange(sim.n_particles))
+    n_wall = sim.n_particles
+    if cfg.conveyor.prefill_gap:
+        gpos, grad = coal_wall.gap_fill(cfg, rng)
+        if grad.size:
+            sim.add_spheres(gpos, grad, material="coal")
     center = np.asarray(cfg.drum_center)
     for part in scene.walls:
         m = part.motion
@@ -122,8 +136,9 @@ def _build(cfg: ShearerConfig, seed: int):
     info = {"coal": {"model": coal.name, "shape": coal.shape, "rolling_model": coal.rolling_model,
                      "coal_coal": dataclasses.asdict(coal.coal_coal), "coal_steel": dataclasses.asdict(coal.coal_steel),
                      "repose_angle_deg": coal.calibration.get("angle_deg")},
-            "drum_start_phase_deg": math.degrees(phase), "packing": {k: v for k, v in pinfo.items() if k != "key"},
-            "packing_seed": seed % N_PACKINGS, "n_bonds": n_bonds, "pocket_removed": int((~keep).sum())}
+            "drum_start_phase_deg": math.degrees(phase), "attempt": attempt, "packing": {k: v for k, v in pinfo.items() if k != "key"},
+            "packing_seed": seed % N_PACKINGS, "n_bonds": n_bonds, "pocket_removed": int((~keep).sum()),
+            "n_wall": n_wall, "n_gap_fill": sim.n_particles - n_wall}
     return sim, info
 
 
@@ -136,11 +151,15 @@ class _Crusher:
     impact at its approach speed could make: :meth:`dem.Simulation.overlap_diagnosis`), is taken
     out as crushed fines: frozen and parked below the floor, its bonds dropped, its mass
     reported as ``crushed_mass`` and each event in ``events`` (what it touched:
-    :meth:`dem.Simulation.overlap_diagnosis`). Any other instability, or more than ``limit``
-    crushed particles (1 % of the wall's particles, at least 20), still stops the run."""
+    :meth:`dem.Simulation.overlap_diagnosis`). A particle that leaves the domain (10 m beyond
+    the scene) at a finite speed below the speed limit has been thrown off the scene: it is
+    parked the same way and gets the fate *other* (``escaped``). Any other instability, or more
+    than ``limit`` particles taken out (1 % of the wall's particles, at least 20), still stops
+    the run."""
 
     def __init__(self, sim, cfg: ShearerConfig, limit: int) -> None:
         self.ids: list[int] = []
+        self.escaped: list[int] = []  # left the domain (thrown far off the scene): fate "other"
         self.events: list[dict[str, Any]] = []
         self.limit = limit
         self.pitch = 2.2 * float(sim.radii.max())
@@ -159,15 +178,17 @@ class _Crusher:
                 lim = sim._limits
                 ok = (bad.size > 0 and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
                       and np.all(np.linalg.norm(vel, axis=1) <= lim[1])
-                      and np.all(pos >= lim[2:5]) and np.all(pos <= lim[5:8])
                       and len(self.ids) + bad.size <= self.limit)
                 if not ok:
                     raise
+                outside = np.any((pos < lim[2:5]) | (pos > lim[5:8]), axis=1)
+                squeezed = bad[~outside]
                 danger = sim.danger
-                found = [sim.overlap_diagnosis(int(i), float(danger[i] * lim[0])) for i in bad]
+                found = [sim.overlap_diagnosis(int(i), float(danger[i] * lim[0])) for i in squeezed]
                 if not all(g["walls"] or g["held"] or g["kind"] == "jam" for g in found):
                     raise
                 self.events.extend(dict(g, time=sim.time) for g in found)
+                self.escaped.extend(int(i) for i in bad[outside])
                 k = len(self.ids) + np.arange(bad.size)
                 park = np.stack([self.x0 + (k % 64) * self.pitch, np.full(bad.size, self.y),
                                  -0.05 - (k // 64) * self.pitch], axis=1)
@@ -176,8 +197,15 @@ class _Crusher:
                 self.ids.extend(int(i) for i in bad)
 
     @property
-    def mask(self):
+    def mask(self) -> np.ndarray:
+        """Every particle taken out of the run (crushed or escaped), by index."""
         return np.asarray(self.ids, dtype=np.int64)
+
+    @property
+    def crushed(self) -> np.ndarray:
+        """The crushed particles, by index."""
+        esc = set(self.escaped)
+        return np.asarray([i for i in self.ids if i not in esc], dtype=np.int64)
 
 
 def _crush_report(crusher: _Crusher) -> dict[str, Any]:
@@ -190,44 +218,93 @@ def _crush_report(crusher: _Crusher) -> dict[str, Any]:
             walls[w] = walls.get(w, 0) + 1
     return {"n": len(ev), "against_held": sum(1 for g in ev if g["held"]),
             "in_free_chains": sum(1 for g in ev if not g["held"] and not g["walls"]), "against_walls": walls,
-            "limit": crusher.limit, "first_time": min((g["time"] for g in ev), default=None)}
+            "limit": crusher.limit, "first_time": min((g["time"] for g in ev), default=None),
+            "escaped": len(crusher.escaped)}
+
+
+class _Fates:
+    """Each particle's fate (:func:`dem.shearer.metrics.update_fates`) and the sample time it was
+    given, s; crushed particles get CRUSHED at the sample after their crushing. Only the wall's
+    particles (the first ``n_wall``) are tracked: the gap's loose fill is not cut coal."""
+
+    def __init__(self, cfg: ShearerConfig, n: int, n_wall: int, reach_margin: float) -> None:
+        self.n_wall = n_wall
+        self.wall = np.arange(n) < n_wall
+        self.fate = np.full(n, metrics.FATE_NONE, dtype=np.int8)
+        self.time = np.full(n, np.nan)
+        self.margin = reach_margin
+        self.rest_speed = cfg.metrics.rest_speed
+
+    def update(self, sim, cfg: ShearerConfig, codes: np.ndarray, exc: np.ndarray, crusher: _Crusher) -> None:
+        t = sim.time
+        crushed = crusher.crushed
+        crushed = crushed[crushed < self.n_wall]
+        new = crushed[self.fate[crushed] != metrics.CRUSHED]
+        self.time[new[self.fate[new] == metrics.FATE_NONE]] = t
+        self.fate[new] = metrics.CRUSHED
+        esc = np.asarray(crusher.escaped, dtype=np.int64)
+        esc = esc[(esc < self.n_wall)]
+        esc = esc[self.fate[esc] == metrics.FATE_NONE]
+        self.fate[esc], self.time[esc] = metrics.OTHER, t
+        pos = sim.positions
+        speed = np.linalg.norm(sim.velocities, axis=1)
+        reach = metrics.within_reach(cfg, pos, t, self.margin)
+        metrics.update_fates(self.fate, self.time, codes, reach, speed, t, exc, self.rest_speed)
 
 
 def _sample(sim, cfg: ShearerConfig, zones: metrics.Zones, origin: np.ndarray, bonds0: np.ndarray,
-            wall_s: float, crushed: np.ndarray) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+            wall_s: float, crusher: _Crusher, fates: _Fates) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
     t = sim.time
     pos, vel, rad, mass = sim.positions, sim.velocities, sim.radii, sim.masses
     exc = metrics.excavated(origin, pos, rad, sim.bonds_per_particle(), bonds0)
-    exc[crushed] = False
+    exc[crusher.mask] = False
+    crushed = crusher.crushed
+    exc[fates.n_wall:] = False  # the gap's loose fill is not excavated coal
     codes = metrics.classify(zones, pos, t)
+    fates.update(sim, cfg, codes, exc, crusher)
+    cut = metrics.in_swept_envelope(cfg, origin, t)
+    fated = cut & (fates.fate != metrics.FATE_NONE)
     zm = metrics.zone_masses(codes, mass, exc)
     fill = metrics.filling_rate(pos, t, cfg, mass)
     row = {"time": t, "excavated_mass": float(mass[exc].sum()), "n_excavated": int(exc.sum()),
            **{f"mass_{k}": v for k, v in zm.items()},
-           "loading_rate": metrics.loading_rate(codes, mass, exc),
+           "loading_rate_cumulative": metrics.loading_rate(codes, mass, exc),
+           "n_cut": int((cut & (exc | (fates.fate != metrics.FATE_NONE))).sum()), "n_fated": int(fated.sum()),
+           "n_fated_conveyor": int((fated & (fates.fate == metrics.CONVEYOR)).sum()),
            "axial_velocity": metrics.axial_velocity(pos, vel, t, cfg),
-           "filling_input": fill["input"], "filling_conveying": fill["conveying"],
+           **{f"filling_{k}": v for k, v in fill.items()},
            "n_active": int((~sim.frozen).sum()), "n_bonds": sim.n_bonds, "n_crushed": int(crushed.size),
-           "crushed_mass": float(mass[crushed].sum()), "wall_time_s": wall_s}
+           "crushed_mass": float(mass[crushed].sum()), "n_escaped": len(crusher.escaped), "wall_time_s": wall_s}
     return row, exc, codes
 
 
 def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None = None,
-                 out: str | os.PathLike | None = None, progress: bool = False, vtk: bool = False,
-                 vtk_every: int = 5) -> dict[str, Any]:
+                 attempt: int | None = None, out: str | os.PathLike | None = None, progress: bool = False,
+                 vtk: bool = False, vtk_every: int = 5) -> dict[str, Any]:
     """Run the shearer scenario of ``config`` (see :func:`scenario_config`) and return its summary.
 
     With ``out`` the run directory gets ``summary.json``, ``timeseries.csv``, ``final.png``
     and, with ``vtk``, ParaView files every ``vtk_every`` samples. ``progress`` shows a bar
-    (simulated time, particles excavated, current loading rate, ETA). Raises
+    (simulated time, particles excavated, current loading rate, ETA). ``attempt`` (or the
+    config's ``attempt`` key: the study runner's retry number) > 0 draws another drum start
+    phase, recorded in the summary, so that a retry does not repeat a deterministic failure.
+    Raises
     :class:`~dem.shearer.config.ConfigError` on bad config before any time is spent and
     :class:`dem.simulation.SimulationError` when the run becomes unstable (the timeseries so
     far is written first).
     """
     t_start = time.perf_counter()
+    if attempt is None:
+        attempt = config.get("attempt", 0) if isinstance(config, Mapping) else 0
+    try:
+        attempt = int(attempt or 0)
+    except (TypeError, ValueError):
+        raise ConfigError(f"attempt must be a non-negative integer, got {attempt!r}") from None
+    if attempt < 0:
+        raise ConfigError(f"attempt must be a non-negative integer, got {attempt}")
     cfg, seed, overrides = scenario_config(config, seed)
     out_dir = Path(out) if out is not None else None
-    sim, build_info = _build(cfg, seed)
+    sim, build_info = _build(cfg, seed, attempt)
     zones = metrics.Zones.from_config(cfg)
     origin = sim.positions
     bonds0 = sim.bonds_per_particle(intact=False)
@@ -247,8 +324,9 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     startup_s = None
     error = None
     crusher = _Crusher(sim, cfg, limit=max(20, sim.n_particles // 100))
+    fates = _Fates(cfg, sim.n_particles, build_info["n_wall"], reach_margin=2.0 * r_max)
     try:
-        row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, 0.0, crusher.mask)
+        row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, 0.0, crusher, fates)
         rows.append(row)
         for k in range(n_samples):
             t_next = (k + 1) * interval
@@ -261,13 +339,14 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             crusher.advance(sim, max(sim.steps + 1, int(round(t_next / sim.dt))))
             if startup_s is None:
                 startup_s = time.perf_counter() - t0  # includes the one-off compilation
-            row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, time.perf_counter() - t_run0, crusher.mask)
+            row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, time.perf_counter() - t_run0, crusher,
+                                      fates)
             rows.append(row)
             if vtk and out_dir is not None and (k + 1) % vtk_every == 0:
                 _write_vtk(sim, out_dir, exc, codes, origin, cfg)
             if bar is not None:
                 bar.n = min(round(t_next, 9), bar.total)  # not += interval: the float sum overshoots
-                bar.set_postfix_str(f"excavated {row['n_excavated']}, loading {row['loading_rate']:.1f} %")
+                bar.set_postfix_str(f"cut {row['n_cut']}, loaded {row['n_fated_conveyor']}/{row['n_fated']}")
     except Exception as exc_:
         error = exc_
         raise
@@ -281,7 +360,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
                 _write_json(out_dir / "error.json", {"error": f"{type(error).__name__}: {error}",
                                                      "time": sim.time, "seed": seed})
                 try:  # what was measured up to the stop, marked as such
-                    part = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info,
+                    part = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fates,
                                     {"wall_time_s": time.perf_counter() - t_start, "build_s": t_build,
                                      "first_chunk_s": startup_s or 0.0, "run_s": time.perf_counter() - t_run0})
                     part.update(status="stopped", error=f"{type(error).__name__}: {error}",
@@ -290,7 +369,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
                 except Exception:  # noqa: BLE001 - never mask the run's own error
                     pass
     wall = time.perf_counter() - t_start
-    summary = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info,
+    summary = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fates,
                        {"wall_time_s": wall, "build_s": t_build, "first_chunk_s": startup_s or 0.0,
                         "run_s": time.perf_counter() - t_run0})
     summary.update(status="finished", crush_events=_crush_report(crusher))
@@ -302,19 +381,35 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     return summary
 
 
-def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, timing) -> dict[str, Any]:
+def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fates, timing) -> dict[str, Any]:
     from importlib.metadata import PackageNotFoundError, version
+
+    from .config import PRESET_SCOPE
 
     mass = sim.masses
     times = np.array([r["time"] for r in rows])
-    window = (cfg.metrics.steady_window_start, cfg.metrics.steady_window_end)
-    steady, is_steady, sinfo = metrics.steady_loading_rate(
-        times, np.array([r["mass_conveyor"] for r in rows]), np.array([r["excavated_mass"] for r in rows]), window)
+    interval = cfg.run.sample_interval
+    scale = metrics.scale_numbers(cfg)
+    end = min(cfg.metrics.steady_window_end, sim.time)
+    fate, ftime = fates.fate, fates.time
+    counted = (metrics.in_swept_envelope(cfg, origin, sim.time) | (fate == metrics.CRUSHED)) & fates.wall
+    rate_args = (end, scale["vane_passage_s"], interval)
+    st = metrics.steady_fate_rate(fate, ftime, counted, None, cfg.metrics.steady_window_start, *rate_args)
+    window = tuple(st["window"])
+    st_mass = metrics.steady_fate_rate(fate, ftime, counted, mass, cfg.metrics.steady_window_start, *rate_args)
+    in_window = counted & (ftime > window[0] + 0.5 * interval) & (ftime <= window[1] + 0.5 * interval)
+    run_all = metrics.fate_totals(fate, counted)
+    n_run = sum(v for k, v in run_all.items() if k != "none")
+    inflow, _ = metrics.inflow_loading_rate(times, np.array([r["mass_conveyor"] for r in rows]),
+                                            np.array([r["excavated_mass"] for r in rows]), window)
     av = metrics.time_average(times, np.array([r["axial_velocity"] for r in rows]), window)
     fill = {h: metrics.time_average(times, np.array([r[f"filling_{h}"] for r in rows]), window)
-            for h in ("input", "conveying")}
-    sections = metrics.section_loading_rate(origin[:, 1], codes, mass, exc, cfg.coal_wall.depth,
-                                            cfg.zones.n_sections)
+            for h in ("input", "conveying", "front", "rear")}
+    sec_rate, sec_share = metrics.section_share(origin[:, 1], fate, in_window, None, cfg.coal_wall.depth,
+                                                cfg.zones.n_sections)
+    unfated = counted & (fate == metrics.FATE_NONE)
+    reach = metrics.within_reach(cfg, sim.positions, sim.time, fates.margin)
+    loosened = exc & ~counted
     try:
         ver = version("drumopt")
     except PackageNotFoundError:  # pragma: no cover
@@ -322,22 +417,37 @@ def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, ti
     last = rows[-1]
 
     def clean(x):
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
         return None if isinstance(x, float) and not math.isfinite(x) else x
 
-    return {
+    def both(sel):
+        return {"count": metrics.fate_totals(fate, sel), "mass": metrics.fate_totals(fate, sel, mass)}
+
+    return clean({
         "preset": cfg.preset, "loading_mode": cfg.loading_mode, "barrel_ratio": cfg.drum.barrel_ratio,
         "helical_angle": cfg.drum.helical_angle, "seed": seed, "overrides": overrides,
-        "loading_rate": clean(last["loading_rate"]),
-        "loading_rate_count": clean(metrics.loading_rate_count(codes, exc)),
-        "steady_loading_rate": clean(steady), "steady": bool(is_steady),
-        "steady_info": {k: clean(v) if isinstance(v, float) else v for k, v in sinfo.items()},
-        "steady_window": list(window),
-        "axial_velocity": clean(av),
+        "loading_rate": st["value"], "loading_rate_interval": st["interval"], "steady": bool(st["steady"]),
+        "steady_info": {k: v for k, v in st.items() if k not in ("value", "interval", "steady")},
+        "loading_rate_mass": st_mass["value"], "loading_rate_mass_interval": st_mass["interval"],
+        "loading_rate_run": 100.0 * run_all["conveyor"] / n_run if n_run > 0 else math.nan,
+        "loading_rate_cumulative": last["loading_rate_cumulative"],
+        "loading_rate_inflow": inflow,
+        "fate": {"run": both(counted), "window": both(in_window),
+                 "in_drum_at_end": {"count": int((unfated & reach).sum()), "mass": float(mass[unfated & reach].sum())},
+                 "unsettled_at_end": {"count": int((unfated & ~reach).sum()),
+                                      "mass": float(mass[unfated & ~reach].sum())},
+                 "loosened": {"count": int(loosened.sum()), "mass": float(mass[loosened].sum()),
+                              "conveyor_count": int((loosened & (fate == metrics.CONVEYOR)).sum())}},
+        "axial_velocity": av,
         "zone_mass": {k: last[f"mass_{k}"] for k in metrics.ZONE_NAMES},
-        "section_loading_rate": [clean(x) for x in sections],
-        "filling_rate": {k: clean(v) for k, v in fill.items()},
+        "section_loading_rate": sec_rate, "section_share": sec_share,
+        "filling_rate": fill, "bulk_density": cfg.metrics.bulk_density,
+        "scale": {**scale, "scope": PRESET_SCOPE.get(cfg.preset, "")},
         "excavated_mass": last["excavated_mass"], "n_excavated": last["n_excavated"],
-        "crushed_mass": last["crushed_mass"], "n_crushed": last["n_crushed"],
+        "crushed_mass": last["crushed_mass"], "n_crushed": last["n_crushed"], "n_escaped": last["n_escaped"],
         "n_particles": sim.n_particles, "n_bonds_initial": build_info["n_bonds"], "n_bonds_intact": sim.n_bonds,
         "dt": sim.dt, "rayleigh_time": sim.rayleigh_time, "bond_time_step": sim.bond_time_step,
         "youngs_modulus": cfg.coal.youngs_modulus, "steps": sim.steps,
@@ -345,7 +455,7 @@ def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, ti
         "build": build_info,
         "config": cfg.to_dict(),
         "versions": {"drumopt": ver, "numpy": np.__version__, "python": platform.python_version()},
-    }
+    })
 
 
 def _write_json(path: Path, data: dict) -> None:

@@ -107,8 +107,9 @@ def test_overrides_parse_and_apply_in_every_form():
      "intersect"),
     ({"coal_wall.depth": 0.6}, "coal_wall.depth", ">= 0.9"),  # web depth B = 0.9 does not fit
     ({"coal_wall.height": 0.8}, "coal_wall.height", ">= 1.03"),
-    ({"run.duration": 120.0, "metrics.steady_window_end": 100.0}, "coal_wall.length", ">= 3.3"),
-    ({"drum.start_embedment": 0.6}, "drum.start_embedment", "[0, 0.51]"),
+    ({"run.duration": 120.0, "metrics.steady_window_end": 100.0}, "coal_wall.length", ">= 4.32"),
+    ({"drum.start_engagement": 1.2}, "drum.start_engagement", "[0, 1]"),
+    ({"drum.start_embedment": 0.2}, "drum.start_embedment", "replaced by drum.start_engagement"),
     ({"drum.width": -0.9}, "drum.width", "> 0"),
     ({"drum.vane_thickness": 0}, "drum.vane_thickness", "> 0"),
     ({"picks.size": -0.01}, "picks.size", "> 0"),
@@ -432,7 +433,9 @@ def test_static_parts_are_where_design_puts_them():
     assert lo[2] == hi[2] == 0.0
     wl, wh = scene.parts["coal_wall"].bounds
     assert np.allclose(wh - wl, [2.5, 0.9, 1.05])
-    assert wl[0] == pytest.approx(cfg.cutting_radius)  # the cutting circle touches the wall at t = 0
+    assert wl[0] == pytest.approx(0.0)  # fully engaged: the wall starts at the drum axis (a cut under way)
+    tangent = resolve("paper", {"drum.start_engagement": 0.0})
+    assert tangent.coal_wall_bounds[0][0] == pytest.approx(cfg.cutting_radius)  # sump-in: the circle touches it
     for name in ("conveyor", "floor"):
         assert scene.parts[name].motion.is_static
     assert scene.parts["ranging_arm"].motion.velocity == scene.parts["drum"].motion.velocity

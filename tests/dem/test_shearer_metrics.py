@@ -1,6 +1,7 @@
 """The shearer loading metrics (dem.shearer.metrics) on hand-built particle sets whose
-answers are known: zones, excavation rule, zone masses and loading rate, steady loading
-rate of synthetic series, axial velocity, per-section loading rate, filling rate."""
+answers are known: zones, excavation rule, zone masses and loading rate, the swept envelope
+and fates, the steady fate-based loading rate of synthetic fate streams (interval coverage,
+trend test, transient truncation), axial velocity, section shares, filling rate."""
 from __future__ import annotations
 
 import math
@@ -11,6 +12,8 @@ import pytest
 from dem.shearer.config import resolve
 from dem.shearer.metrics import (
     CONVEYOR,
+    CRUSHED,
+    FATE_NONE,
     DRUM_TRACK,
     GAP,
     OTHER,
@@ -25,9 +28,16 @@ from dem.shearer.metrics import (
     in_blade_envelope,
     loading_rate,
     loading_rate_count,
-    section_loading_rate,
-    steady_loading_rate,
+    fate_totals,
+    in_swept_envelope,
+    inflow_loading_rate,
+    scale_numbers,
+    section_share,
+    steady_fate_rate,
+    swept_distance,
     time_average,
+    update_fates,
+    within_reach,
     zone_masses,
 )
 
@@ -121,43 +131,145 @@ def test_zone_masses_and_loading_rate():
 # --------------------------------------------------------------------------- steady loading rate
 
 
-def test_steady_loading_rate_recovers_linear_ratio():
+def test_inflow_loading_rate_recovers_linear_ratio():
     t = np.linspace(0.0, 10.0, 101)
     exc = 2.0 * t + 0.3  # kg
     conv = np.where(t < 2.0, 0.0, 0.55 * 2.0 * (t - 2.0))  # transient, then 55 % of the inflow
-    v, steady, info = steady_loading_rate(t, conv, exc, (5.0, 10.0))
+    v, info = inflow_loading_rate(t, conv, exc, (5.0, 10.0))
     assert v == pytest.approx(55.0, rel=1e-12)
-    assert steady and info["reason"] == ""
-    assert info["excavation_rate"] == pytest.approx(2.0)
-    assert info["first_half"] == pytest.approx(55.0) and info["second_half"] == pytest.approx(55.0)
-    # the window over the transient is not steady
-    v2, steady2, info2 = steady_loading_rate(t, conv, exc, (0.0, 4.0))
-    assert not steady2 and "differ" in info2["reason"]
-
-
-def test_steady_loading_rate_flags_rising_inflow():
-    t = np.linspace(0.0, 10.0, 201)
-    exc = 1.5 * t
-    conv = 0.1 * t**2  # inflow keeps rising: 0.2 t kg/s
-    v, steady, info = steady_loading_rate(t, conv, exc, (4.0, 10.0), tol=5.0)
-    assert np.isfinite(v) and not steady
-    assert info["second_half"] > info["first_half"] + 5.0
-    assert v == pytest.approx(100.0 * 0.2 * 7.0 / 1.5, rel=1e-9)  # LS slope of a parabola: its midpoint slope
-
-
-def test_steady_loading_rate_too_few_samples_and_no_excavation():
-    t = np.array([0.0, 1.0, 2.0, 9.0])
-    v, steady, info = steady_loading_rate(t, t, t, (3.0, 8.0))
-    assert math.isnan(v) and not steady and "too few" in info["reason"]
-    t = np.linspace(0, 1, 11)
-    v, steady, info = steady_loading_rate(t, 0 * t, 0 * t + 1.0, (0.0, 1.0))
-    assert math.isnan(v) and not steady and "no excavation" in info["reason"]
-    # 3 samples: a value, but steadiness cannot be tested
-    t = np.array([0.0, 0.5, 1.0])
-    v, steady, info = steady_loading_rate(t, 0.25 * t, t, (0.0, 0.9))
-    assert v == pytest.approx(25.0) and not steady and "steadiness" in info["reason"]
+    assert info["excavation_rate"] == pytest.approx(2.0) and info["reason"] == ""
+    t2 = np.array([0.0, 1.0, 2.0, 9.0])
+    v, info = inflow_loading_rate(t2, t2, t2, (3.0, 8.0))
+    assert math.isnan(v) and "too few" in info["reason"]
+    v, info = inflow_loading_rate(t, 0 * t, 0 * t + 1.0, (0.0, 1.0))
+    assert math.isnan(v) and "no excavation" in info["reason"]
     with pytest.raises(ValueError):
-        steady_loading_rate(t, t[:2], t, (0.0, 1.0))
+        inflow_loading_rate(t, t[:2], t, (0.0, 1.0))
+
+
+# --------------------------------------------------------------------------- cut coal, fates, steady rate
+
+
+def test_swept_envelope_is_the_path_of_the_cutting_circle(cfg):
+    t = 2.0
+    c = drum_center_at(cfg, t)
+    Rc, B = cfg.cutting_radius, cfg.drum.width
+    pts = np.array([
+        [c[0] + 0.9 * Rc, 0.5 * B, c[2]],  # ahead of the axis, inside the circle
+        [c[0] + 0.8 * Rc, 0.5 * B, c[2] + 0.8 * Rc],  # ahead, outside the circle (a corner not cut yet)
+        [c[0] - 0.3, 0.5 * B, c[2] + 0.95 * Rc],  # behind the axis, inside the cutting height band
+        [c[0] - 0.3, 0.5 * B, c[2] + 1.05 * Rc],  # behind, above the band (roof coal)
+        [c[0], B + 0.01, c[2]],  # beyond the web depth
+    ])
+    assert swept_distance(cfg, pts[:1], t)[0] == pytest.approx(0.9 * Rc)
+    assert swept_distance(cfg, pts[2:3], t)[0] == pytest.approx(0.95 * Rc)
+    assert in_swept_envelope(cfg, pts, t).tolist() == [True, False, True, False, False]
+    # the drum reaches the first point (inside its circle), not the one behind it
+    assert within_reach(cfg, pts, t, 0.01).tolist() == [True, False, False, False, True]
+
+
+def test_update_fates_conveyor_at_once_others_at_rest_out_of_reach():
+    n = 6
+    fate = np.full(n, FATE_NONE, np.int8)
+    ftime = np.full(n, np.nan)
+    fate[5] = CRUSHED
+    codes = np.array([CONVEYOR, GAP, GAP, DRUM_TRACK, OTHER, CONVEYOR], np.int8)
+    reach = np.array([False, False, True, False, False, False])
+    speed = np.array([3.0, 0.01, 0.01, 0.2, 0.01, 0.0])
+    cand = np.array([True, True, True, True, False, True])
+    update_fates(fate, ftime, codes, reach, speed, 1.0, cand, rest_speed=0.05)
+    # conveyor moving fast: fated; gap at rest out of reach: fated; gap within reach, track
+    # still moving, a non-candidate and the crushed one: unchanged
+    assert fate.tolist() == [CONVEYOR, GAP, FATE_NONE, FATE_NONE, FATE_NONE, CRUSHED]
+    assert ftime[0] == ftime[1] == 1.0 and np.isnan(ftime[2:]).all()
+    # later the gap particle is pushed over the sidewall: conveyor, with its first fate time
+    codes[1] = CONVEYOR
+    speed[3] = 0.0
+    update_fates(fate, ftime, codes, reach, speed, 2.0, cand, rest_speed=0.05)
+    assert fate.tolist()[:4] == [CONVEYOR, CONVEYOR, FATE_NONE, DRUM_TRACK]
+    assert ftime[1] == 1.0 and ftime[3] == 2.0
+    tot = fate_totals(fate, np.ones(n, bool), masses=np.arange(1.0, 7.0))
+    assert tot["conveyor"] == 3.0 and tot["drum_track"] == 4.0 and tot["crushed"] == 6.0
+    assert tot["none"] == 3.0 + 5.0
+
+
+def _fate_stream(rng, p, rate, t_end, dt, t_fill=0.0, p_fill=None):
+    """Synthetic fates: per sample of dt s, Poisson(rate·dt) cut particles leave the drum, each
+    to the conveyor with probability p (p_fill before t_fill)."""
+    times = np.arange(1, int(round(t_end / dt)) + 1) * dt
+    k = rng.poisson(rate * dt, times.size)
+    ft = np.repeat(times, k)
+    prob = np.where(ft < t_fill, p if p_fill is None else p_fill, p)
+    fate = np.where(rng.random(ft.size) < prob, CONVEYOR, DRUM_TRACK).astype(np.int8)
+    return fate, ft
+
+
+def test_steady_fate_rate_interval_covers_the_true_rate():
+    # stationary stream: the 95 % batch-means interval must cover the true 60 % in ~95 % of
+    # 200 replicates (binomial: 190 expected, sd 3.1; accept >= 180, i.e. 3 sd below)
+    rng = np.random.default_rng(7)
+    hits, steady = 0, 0
+    for _ in range(200):
+        fate, ft = _fate_stream(rng, 0.6, 400.0, 10.0, 0.05)
+        r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 2.0, 10.0, 0.5, 0.05)
+        hits += r["interval"][0] <= 60.0 <= r["interval"][1]
+        steady += r["steady"]
+    assert hits >= 180
+    # the two trend tests at 5 % each: ~90 % pass on stationary data (measured 91.8 % over 400);
+    # accept >= 80 %
+    assert steady >= 160
+
+
+def test_steady_fate_rate_flags_a_transient_and_a_trend():
+    rng = np.random.default_rng(3)
+    # a window that starts inside a fill-up (10 % loaded until 4 s, then 60 %): not steady
+    fate, ft = _fate_stream(rng, 0.6, 400.0, 10.0, 0.05, t_fill=4.0, p_fill=0.1)
+    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 2.0, 10.0, 0.5, 0.05)
+    assert not r["steady"] and r["p_trend_loading"] < 0.05
+    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 4.0, 10.0, 0.5, 0.05)  # past it
+    assert r["window"] == pytest.approx([4.0, 10.0]) and r["n_batches"] == 12
+    h = 0.5 * (r["interval"][1] - r["interval"][0])
+    assert abs(r["value"] - 60.0) < 2.0 * h  # within 2 half-widths (~99.9 % for t with 11 d.o.f.)
+    # a loading rate that keeps rising: not steady, named
+    times = np.arange(1, 201) * 0.05
+    ft = np.repeat(times, 20)
+    p = 0.2 + 0.06 * ft
+    fate = np.where(rng.random(ft.size) < p, CONVEYOR, DRUM_TRACK).astype(np.int8)
+    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 0.0, 10.0, 0.5, 0.05)
+    assert not r["steady"] and "trend" in r["reason"] and r["p_trend_loading"] < 0.05
+    # a drum still filling: outflow rises, the loading share constant
+    k = rng.poisson(40.0 * times)
+    ft = np.repeat(times, k)
+    fate = np.where(rng.random(ft.size) < 0.5, CONVEYOR, DRUM_TRACK).astype(np.int8)
+    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 0.0, 10.0, 0.5, 0.05)
+    assert not r["steady"] and "outflow" in r["reason"]
+    # too short a span
+    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 9.0, 10.0, 0.5, 0.05)
+    assert not r["steady"] and "batches" in r["reason"]
+
+
+def test_steady_fate_rate_counts_only_the_selected_fated_coal():
+    times = np.arange(1, 101) * 0.1
+    ft = np.repeat(times, 4)
+    fate = np.tile(np.array([CONVEYOR, CONVEYOR, GAP, CRUSHED], np.int8), 100)
+    sel = np.ones(ft.size, bool)
+    r = steady_fate_rate(fate, ft, sel, None, 0.0, 10.0, 1.0, 0.1)
+    assert r["value"] == pytest.approx(50.0) and r["interval"] == pytest.approx([50.0, 50.0])
+    m = np.tile(np.array([1.0, 1.0, 2.0, 4.0]), 100)
+    assert steady_fate_rate(fate, ft, sel, m, 0.0, 10.0, 1.0, 0.1)["value"] == pytest.approx(25.0)
+    sel[fate == CRUSHED] = False  # leave the crushed out: 2 of 3
+    assert steady_fate_rate(fate, ft, sel, None, 0.0, 10.0, 1.0, 0.1)["value"] == pytest.approx(200.0 / 3)
+    fate[::4] = FATE_NONE  # no fate yet: not counted
+    assert steady_fate_rate(fate, ft, sel, None, 0.0, 10.0, 1.0, 0.1)["value"] == pytest.approx(50.0)
+
+
+def test_scale_numbers_of_the_presets():
+    paper, lab, smoke = (scale_numbers(resolve(p)) for p in ("paper", "lab", "smoke"))
+    assert paper["froude"] == pytest.approx((45 * 2 * math.pi / 60) ** 2 * 0.45 / 9.81)
+    assert paper["froude"] == pytest.approx(1.02, abs=0.005)
+    assert lab["froude"] == pytest.approx(0.48, abs=0.005) and smoke["froude"] == pytest.approx(0.34, abs=0.005)
+    assert paper["haul_per_revolution_diameters"] == pytest.approx(1.65 / 45 / 0.03)
+    assert paper["vane_passage_s"] == pytest.approx(60 / 135)
 
 
 # --------------------------------------------------------------------------- axial velocity
@@ -196,21 +308,24 @@ def test_time_average_ignores_nan_and_window():
 # --------------------------------------------------------------------------- sections
 
 
-def test_section_loading_rate():
+def test_section_share_sums_to_the_loading_rate():
     depth, n = 0.9, 6
     w = depth / n
-    oy = np.array([0.01, 0.02, w + 0.01, w + 0.02, w + 0.03, 5.5 * w, depth, 3.5 * w, -0.05])
-    codes = np.array([CONVEYOR, GAP, CONVEYOR, CONVEYOR, OTHER, CONVEYOR, GAP, CONVEYOR, CONVEYOR], np.int8)
-    m = np.array([1.0, 3.0, 1.0, 1.0, 2.0, 2.0, 2.0, 1.0, 1.0])
-    exc = np.array([True, True, True, True, True, True, True, False, True])
-    r = section_loading_rate(oy, codes, m, exc, depth, n)
-    assert len(r) == n
-    assert r[0] == pytest.approx(25.0)
-    assert r[1] == pytest.approx(50.0)
-    assert math.isnan(r[2]) and math.isnan(r[4])
-    assert math.isnan(r[3])  # its particle is not excavated
-    assert r[5] == pytest.approx(50.0)  # origin y = depth falls in the last section
-    rc = section_loading_rate(oy, codes, None, exc, depth, n)
+    oy = np.array([0.01, 0.02, w + 0.01, w + 0.02, w + 0.03, 5.5 * w, depth, 3.5 * w, -0.05, 0.03])
+    fate = np.array([CONVEYOR, GAP, CONVEYOR, CONVEYOR, OTHER, CONVEYOR, GAP, CONVEYOR, CONVEYOR, FATE_NONE], np.int8)
+    sel = np.array([True, True, True, True, True, True, True, False, True, True])
+    m = np.array([1.0, 3.0, 1.0, 1.0, 2.0, 2.0, 2.0, 1.0, 1.0, 9.0])
+    rate, share = section_share(oy, fate, sel, m, depth, n)
+    assert len(rate) == len(share) == n
+    assert rate[0] == pytest.approx(25.0)  # the unfated particle of section 0 is not counted
+    assert rate[1] == pytest.approx(50.0)
+    assert math.isnan(rate[2]) and math.isnan(rate[3]) and math.isnan(rate[4])  # not selected / none
+    assert rate[5] == pytest.approx(50.0)  # origin y = depth falls in the last section; -0.05 is left out
+    total = 1 + 3 + 1 + 1 + 2 + 2 + 2
+    assert share[0] == pytest.approx(100.0 / total) and share[1] == pytest.approx(200.0 / total)
+    conveyed = 1 + 1 + 1 + 2
+    assert sum(x for x in share if not math.isnan(x)) == pytest.approx(100.0 * conveyed / total)
+    rc, _ = section_share(oy, fate, sel, None, depth, n)
     assert rc[1] == pytest.approx(100.0 * 2 / 3)
 
 
@@ -245,6 +360,11 @@ def test_envelope_volumes_and_filling_rate(cfg):
     assert eta["conveying"] == pytest.approx(100.0 * 0.4 / rho / vols["conveying"])
     eta2 = filling_rate(pts, t, cfg, m, bulk_density=2 * rho)
     assert eta2["input"] == pytest.approx(0.5 * eta["input"])
+    # front (x > x_c, facing the uncut coal) and rear: psi 1.5 and 3.0 are ahead of the axis
+    assert vols["front"] == vols["rear"] == pytest.approx(
+        0.5 * (annulus - vane) * (d.width - d.end_plate_thickness), rel=1e-6)
+    assert eta["front"] == pytest.approx(100.0 * 0.7 / rho / vols["front"])
+    assert eta["rear"] == pytest.approx(100.0 * 0.2 / rho / vols["rear"])
 
 
 def test_filling_rate_full_envelope_is_100_percent():
@@ -255,4 +375,4 @@ def test_filling_rate_full_envelope_is_100_percent():
     rm = 0.25 * (cfg.drum.barrel_diameter + cfg.drum.vane_diameter)
     pts = np.array([_on_ring(c, rm, 0.0, 0.6 * cfg.drum.width), _on_ring(c, rm, 0.0, 0.2 * cfg.drum.width)])
     eta = filling_rate(pts, 0.0, cfg, np.array([rho * vols["input"], rho * vols["conveying"]]))
-    assert eta == pytest.approx({"input": 100.0, "conveying": 100.0})
+    assert (eta["input"], eta["conveying"]) == pytest.approx((100.0, 100.0))

@@ -40,13 +40,16 @@ def smoke_run(cache, tmp_path_factory):
 
 def test_summary_holds_the_issue_keys(smoke_run):
     s, out = smoke_run
-    for k in ("loading_rate", "axial_velocity", "zone_mass", "section_loading_rate", "filling_rate",
-              "excavated_mass", "n_particles", "dt", "simulated_time", "wall_time_s", "config",
-              "steady_loading_rate", "steady", "steady_window", "youngs_modulus"):
+    from dem.shearer.run import SUMMARY_KEYS
+
+    for k in SUMMARY_KEYS + ("loading_rate_mass_interval", "youngs_modulus", "status", "crush_events"):
         assert k in s, k
     assert set(s["zone_mass"]) == {"conveyor", "gap", "drum_track", "other"}
-    assert len(s["section_loading_rate"]) == 6
-    assert set(s["filling_rate"]) == {"input", "conveying"}
+    assert len(s["section_loading_rate"]) == len(s["section_share"]) == 6
+    assert set(s["filling_rate"]) == {"input", "conveying", "front", "rear"}
+    assert set(s["fate"]["run"]["count"]) == {"conveyor", "gap", "drum_track", "other", "crushed", "none"}
+    assert s["scale"]["froude"] == pytest.approx(0.34, abs=0.005) and "smoke" not in s["scale"]["scope"]
+    assert s["steady_info"]["window"][0] == pytest.approx(0.1) and s["steady_info"]["batch_s"] > 0
     assert s["config"]["drum"]["barrel_ratio"] == 0.55 and s["barrel_ratio"] == 0.55
     assert s["simulated_time"] == pytest.approx(0.2, abs=s["dt"])
     on_disk = json.loads((out / "summary.json").read_text())
@@ -55,20 +58,65 @@ def test_summary_holds_the_issue_keys(smoke_run):
     assert (out / "final.png").stat().st_size > 10_000
 
 
-def test_zone_masses_sum_to_excavated_and_loading_rate_is_the_conveyor_share(smoke_run):
+def test_zone_masses_sum_to_excavated_and_the_fates_add_up(smoke_run):
     s, _ = smoke_run
     assert s["excavated_mass"] > 0.0  # the drum cut something in 0.2 s
     assert sum(s["zone_mass"].values()) == pytest.approx(s["excavated_mass"], rel=1e-12)
-    assert 0.0 <= s["loading_rate"] <= 100.0
-    assert s["loading_rate"] == pytest.approx(100.0 * s["zone_mass"]["conveyor"] / s["excavated_mass"], rel=1e-12)
+    assert 0.0 <= s["loading_rate_cumulative"] <= 100.0
+    assert s["loading_rate_cumulative"] == pytest.approx(100.0 * s["zone_mass"]["conveyor"] / s["excavated_mass"],
+                                                         rel=1e-12)
+    f = s["fate"]
+    run = f["run"]["count"]
+    # the cut coal is fated, in the drum or unsettled at the end; the drum fully engaged cuts from t = 0
+    assert run["none"] == f["in_drum_at_end"]["count"] + f["unsettled_at_end"]["count"]
+    assert run["none"] > 0 and f["in_drum_at_end"]["count"] > 0
+    for k, v in f["window"]["count"].items():
+        assert 0 <= v <= run[k], k
+    fated = sum(v for k, v in run.items() if k != "none")
+    if fated:
+        assert s["loading_rate_run"] == pytest.approx(100.0 * run["conveyor"] / fated)
+    if s["loading_rate"] is not None:
+        assert sum(x for x in s["section_share"] if x is not None) == pytest.approx(s["loading_rate"])
 
 
 def test_same_seed_same_summary(smoke_run, cache):
     s, _ = smoke_run
     again = run_scenario({"preset": "smoke", "seed": 3, "barrel_ratio": 0.55, **SHORT})
-    for k in ("loading_rate", "axial_velocity", "zone_mass", "excavated_mass", "n_particles", "steps"):
+    for k in ("loading_rate", "loading_rate_cumulative", "fate", "axial_velocity", "zone_mass", "excavated_mass",
+              "n_particles", "steps"):
         assert again[k] == s[k], k
     assert again["build"]["packing"]["cached"]  # the second run reused the settled wall
+
+
+def test_a_retry_draws_another_drum_start_phase(cache):
+    """attempt > 0 (the study runner's retry) changes the drum's start phase and nothing else
+    about the scene, so that a retry does not repeat a deterministic failure; attempt 0 is the
+    run as it always was."""
+    from dem.shearer.run import _build
+
+    cfg = resolve("smoke")
+    phases = [_build(cfg, 5, a)[1]["drum_start_phase_deg"] for a in (0, 1, 2, 0)]
+    assert phases[0] == phases[3] and len(set(phases[:3])) == 3
+    assert all(0.0 <= p < 360.0 / cfg.drum.n_vanes for p in phases)
+    with pytest.raises(ConfigError, match="attempt"):
+        run_scenario({"preset": "smoke", "attempt": -1})
+
+
+def test_the_gap_starts_full_and_its_fill_is_not_cut_coal(cache):
+    from dem.shearer.run import _build
+
+    cfg = resolve("smoke")
+    sim, info = _build(cfg, 0)
+    n_wall, n_fill = info["n_wall"], info["n_gap_fill"]
+    assert n_fill > 50 and sim.n_particles == n_wall + n_fill
+    p, r = sim.positions[n_wall:], sim.radii[n_wall:]
+    c = cfg.conveyor
+    assert np.all(p[:, 1] - r > -c.gap) and np.all(p[:, 1] + r < 0.0)  # between the sidewall and the face
+    assert np.all(p[:, 2] - r > 0.0) and np.all(p[:, 2] + r <= c.sidewall_height)
+    assert np.all(p[:, 0] <= cfg.drum_center[0] + r)  # behind the drum axis
+    assert not sim.frozen[n_wall:].any() and sim.frozen[:n_wall].all()
+    _, off = _build(cfg.replace({"conveyor.prefill_gap": False}), 0)
+    assert off["n_gap_fill"] == 0 and off["n_wall"] == n_wall
 
 
 @pytest.mark.parametrize("mode", ["ejection", "pushing"])
