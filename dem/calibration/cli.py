@@ -1,7 +1,8 @@
-"""``drumopt calibrate rebound | sliding | repose``: the seed's calibration tests."""
+"""``drumopt calibrate rebound | sliding | repose | bulk-density``: the seed's calibration tests."""
 from __future__ import annotations
 
 import argparse
+import json
 
 from ..materials import COAL
 
@@ -88,14 +89,47 @@ def _repose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bulk_density(args: argparse.Namespace) -> int:
+    from ._common import _plain
+    from .pour import run_bulk_density
+
+    out = _out(args, "bulk-density")
+    r = run_bulk_density(seeds=args.seeds, seed=args.seed, out=out, coal=args.coal, n_particles=args.particles,
+                         radius=args.radius, radius_spread=args.radius_spread, density=args.density,
+                         youngs_modulus=args.youngs_modulus, box_side=args.box_side, margin=args.margin,
+                         cloud_fraction=args.cloud_fraction, ke_threshold=args.ke_threshold,
+                         max_settle_time=args.max_settle_time, dt_fraction=args.dt_fraction, threads=args.threads)
+    s = r["summary"]
+    if args.json:
+        print(json.dumps(_plain(s), indent=2))
+        return 0
+    cc = s["coal_coal"]
+    print(f"bulk density: {s['particles']} {s['shape']} particles of coal {s['coal']!r} ({s['rolling_model']} rolling, "
+          f"coal-coal mu_s {cc['sliding_friction']:g}, mu_r {cc['rolling_friction']:g}), r = {s['radius_m'] * 1e3:g} mm "
+          f"(spread {s['radius_spread']:g}), particle density {s['particle_density_kg_m3']:g} kg/m3, poured into a "
+          f"{s['box_side_m']:.3f} m steel box, E_coal = {s['youngs_modulus_coal_Pa']:.3g} Pa, dt = {s['dt_s']:.3g} s")
+    for res in r["results"]:
+        print(f"  seed {res.seed}: rho_bulk {res.bulk_density:.1f} +- {res.bulk_density_sem:.1f} kg/m3 (solid fraction "
+              f"{res.solid_fraction:.4f} +- {res.solid_fraction_sem:.4f} over {len(res.sub_fractions)} sub-volumes), "
+              f"measured {res.measured_volume * 1e3:.1f} L, bed {res.bed_height * 1e3:.0f} mm, "
+              f"{'at rest' if res.settled else 'NOT at rest'} after {res.simulated_time:.2f} s, {res.wall_time_s:.1f} s")
+    print(f"  loose bulk density {s['bulk_density_kg_m3']:.1f} +- {s['bulk_density_std_kg_m3']:.1f} kg/m3 over "
+          f"{len(s['seeds'])} seeds (standard error {s['bulk_density_sem_kg_m3']:.1f}); solid fraction "
+          f"{s['solid_fraction']:.4f}; assumed until now {s['assumed_bulk_density_kg_m3']:g}; wall time "
+          f"{s['wall_time_s']:.1f} s")
+    print(f"wrote {out}/bulk_density.csv, bulk_density.json, bulk_density.png")
+    return 0
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> argparse._SubParsersAction:
     """Register ``drumopt calibrate`` and its sub-commands; returns its sub-parsers (``fit`` is
     added by :mod:`studies.calibration`)."""
     from ..coals import coal_names
+    from . import pour
     from .repose import DEFAULT_COAL, DEFAULT_PARTICLES, DEFAULT_YOUNGS_MODULUS
     from .rebound import DEFAULT_RESTITUTIONS, DROP_HEIGHT
 
-    parser = subparsers.add_parser("calibrate", help="the seed's calibration tests (rebound, sliding, repose)")
+    parser = subparsers.add_parser("calibrate", help="the seed's calibration tests (rebound, sliding, repose, bulk-density)")
     sub = parser.add_subparsers(dest="calibrate_command", metavar="TEST")
     parser.set_defaults(func=lambda args: parser.print_help() or 2)
 
@@ -148,5 +182,36 @@ def add_commands(subparsers: argparse._SubParsersAction) -> argparse._SubParsers
     rp.add_argument("--coal", default=DEFAULT_COAL, metavar="NAME",
                     help=f"named coal to heap: {', '.join(coal_names())} (default {DEFAULT_COAL}, the shearer's)")
     rp.set_defaults(func=_repose)
+
+    bd = sub.add_parser("bulk-density", help="loose poured bulk density of a named coal (pour into a box)")
+    common(bd, "bulk-density", DEFAULT_YOUNGS_MODULUS,
+           f"default {DEFAULT_YOUNGS_MODULUS:g}, the shearer runs' reduced stiffness")
+    bd.add_argument("--coal", default=DEFAULT_COAL, metavar="NAME",
+                    help=f"named coal to pour: {', '.join(coal_names())} (default {DEFAULT_COAL}, the shearer's)")
+    bd.add_argument("--particles", "--n-particles", type=int, default=pour.DEFAULT_PARTICLES, dest="particles",
+                    help=f"number of particles (default {pour.DEFAULT_PARTICLES})")
+    bd.add_argument("--seeds", type=int, default=3, help="number of seeds, seed ... seed+seeds-1 (default 3)")
+    bd.add_argument("--radius", type=float, default=pour.DEFAULT_RADIUS, metavar="M",
+                    help=f"volume-equivalent particle radius in m (default {pour.DEFAULT_RADIUS})")
+    bd.add_argument("--radius-spread", type=float, default=None,
+                    help="sphere radii uniform in radius x (1 +- spread) (default: the coal's)")
+    bd.add_argument("--density", type=float, default=COAL.density, metavar="KG_M3",
+                    help=f"particle density in kg/m3 (default Table 1's {COAL.density:g})")
+    bd.add_argument("--box-side", type=float, default=None, metavar="M",
+                    help="side of the square box in m (default: 10 diameters, or the bed as tall as wide)")
+    bd.add_argument("--margin", type=float, default=2.0,
+                    help="distance of the measurement volume from walls, floor and surface, in diameters (default 2)")
+    bd.add_argument("--cloud-fraction", type=float, default=0.35,
+                    help="solid fraction of the initial random cloud (default 0.35, near the densest: the least fall)")
+    bd.add_argument("--ke-threshold", type=float, default=1e-6, metavar="J",
+                    help="at rest below this mean kinetic energy per particle (default 1e-6 J)")
+    bd.add_argument("--max-settle-time", type=float, default=5.0, metavar="S",
+                    help="settle at most this long after the fall, s (default 5)")
+    bd.add_argument("--dt-fraction", type=float, default=0.2,
+                    help="time step as a fraction of the Rayleigh time (default 0.2)")
+    bd.add_argument("--threads", type=int, default=1,
+                    help="numba threads (default 1: faster than 2 on a shared 2-core machine)")
+    bd.add_argument("--json", action="store_true", help="print the summary (bulk_density.json) instead of the table")
+    bd.set_defaults(func=_bulk_density)
     return sub
 

@@ -8,11 +8,13 @@ the same way for every seed:
 
 1. **Cloud.** ``n_particles`` particles at random, non-overlapping positions (random
    sequential addition; clumps in random orientations, kept apart by their bounding spheres)
-   fill a loose cloud over the footprint of a square steel box of side ``box_side``, at
-   ``cloud_fraction`` (0.3) of its volume (counted with the bounding spheres: for spheres the
-   solid fraction), all at rest. Default side: ten particle diameters or, when more, the side
-   whose settled bed (solid fraction 0.6) is as tall as wide — 0.46 m (15 diameters) for 4000
-   spheres of 15 mm.
+   in a column over the floor of a square steel box of side ``box_side``, taking
+   ``cloud_fraction`` (0.35) of the column's volume (counted with the bounding spheres: for
+   spheres the solid fraction), all at rest. 0.35 is near the densest random cloud (random
+   sequential addition jams at 0.38), so the particles fall least: the fall sets the
+   packing — a cloud of 0.15 (its top falling twice as far) gives a bed denser by 0.02 in φ.
+   Default side: ten particle diameters or, when more, the side whose settled bed (solid
+   fraction 0.6) is as tall as wide — 0.455 m (15 diameters) for 4000 spheres of 15 mm.
 2. **Pour.** The cloud falls under gravity onto the floor (a steel plane, z = 0) between four
    steel side walls (planes) and settles until the mean kinetic energy per particle is below
    ``ke_threshold`` (1 µJ, a mean speed of ~1 cm/s), checked every 0.05 s once the top of the
@@ -458,12 +460,14 @@ def _rsa_accept(cand, bound_radii, pos, placed, head, nxt, origin, cell, dims, g
 
 
 def _cloud(rng, n, bound_radii, half, cloud_fraction, gap):
-    """Random sequential addition of ``n`` spheres of ``bound_radii`` in the column |x|, |y| <=
-    ``half`` − r above the floor, of height set by ``cloud_fraction``; returns positions."""
+    """Random sequential addition of ``n`` spheres of ``bound_radii``, their centres in the
+    column |x|, |y| <= ``half`` − r_max − ``gap`` above the floor, as tall as makes the spheres
+    take ``cloud_fraction`` of the column's volume (random sequential addition jams at 0.38);
+    returns positions."""
     rmax = float(bound_radii.max())
     inner = half - rmax - gap
     v = float(np.sum(4.0 / 3.0 * math.pi * bound_radii**3))
-    height = v / (cloud_fraction * (2.0 * half) ** 2)
+    height = v / (cloud_fraction * (2.0 * inner) ** 2)
     z0 = rmax + gap
     cell = 2.0 * rmax + gap
     origin = np.array([-inner, -inner, z0])
@@ -496,7 +500,7 @@ def _free_surface(pos, rad, lo_xy, hi_xy, width):
 def bulk_density(coal: CoalModel | str = DEFAULT_COAL, n_particles: int = DEFAULT_PARTICLES,
                  radius: float = DEFAULT_RADIUS, radius_spread: float | None = None,
                  density: float = COAL.density, youngs_modulus: float = DEFAULT_YOUNGS_MODULUS, seed: int = 0,
-                 box_side: float | None = None, margin: float = 2.0, cloud_fraction: float = 0.3,
+                 box_side: float | None = None, margin: float = 2.0, cloud_fraction: float = 0.35,
                  ke_threshold: float = 1e-6, max_settle_time: float = 5.0, dt_fraction: float = 0.2,
                  sub_volume_diameters: float = SUB_VOLUME_DIAMETERS, threads: int = 1) -> PourResult:
     """Loose poured bulk density of ``coal`` (a :class:`dem.coals.CoalModel` or a stored name):
@@ -520,7 +524,7 @@ def bulk_density(coal: CoalModel | str = DEFAULT_COAL, n_particles: int = DEFAUL
     youngs_modulus = check_range("youngs_modulus", youngs_modulus, 1e5, 1e12)
     seed = check_range("seed", seed, 0, 2**32 - 1, integer=True)
     margin = check_range("margin", margin, 1.0, 10.0)
-    cloud_fraction = check_range("cloud_fraction", cloud_fraction, 0.01, 0.35)
+    cloud_fraction = check_range("cloud_fraction", cloud_fraction, 0.01, 0.36)
     ke_threshold = check_range("ke_threshold", ke_threshold, 1e-12, 1.0)
     max_settle_time = check_range("max_settle_time", max_settle_time, 0.1, 60.0)
     dt_fraction = check_range("dt_fraction", dt_fraction, 0.005, 0.3)
@@ -644,6 +648,7 @@ def run_bulk_density(seeds: int = 3, seed: int = 0, out=None, coal: CoalModel | 
         "bulk_densities_kg_m3": rho.tolist(), "solid_fraction": float(phi.mean()),
         "solid_fraction_std": float(phi.std(ddof=1)) if seeds > 1 else 0.0,
         "solid_fractions": phi.tolist(), "sub_volume_sem_solid_fraction": [r.solid_fraction_sem for r in results],
+        "sub_volume_splits": list(r0.splits), "sub_fractions": [r.sub_fractions for r in results],
         "box_side_m": r0.box_side, "margin_diameters": r0.margin_diameters, "cloud_fraction": r0.cloud_fraction,
         "measured_volume_m3": [r.measured_volume for r in results], "settled": [r.settled for r in results],
         "assumed_bulk_density_kg_m3": ASSUMED_BULK_DENSITY, "measurement": r0.method,
@@ -671,12 +676,13 @@ def _plot(path, results, summary) -> None:
     ax.axhline(r.bed_height * mm, color="tab:blue", ls=":", lw=1, label="free surface (lowest column top)")
     h = 0.5 * r.box_side * mm
     ax.plot([-h, -h, h, h], [r.bed_height * mm * 1.3, 0, 0, r.bed_height * mm * 1.3], "k-", lw=1.5)
+    ax.set_ylim(-20.0, r.bed_height * mm * 1.5)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("z (mm)")
     ax.set_title(f"Poured bed, seed {r.seed}: {r.n_particles} x {r.shape} ({r.coal}, {r.rolling_model} rolling)",
                  fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center")
     seeds = summary["seeds"]
     bx.errorbar(range(len(seeds)), summary["bulk_densities_kg_m3"],
                 yerr=np.array(summary["sub_volume_sem_solid_fraction"]) * summary["particle_density_kg_m3"],
@@ -687,5 +693,7 @@ def _plot(path, results, summary) -> None:
     bx.set_xticks(range(len(seeds)), [str(s) for s in seeds])
     bx.set_xlabel("seed")
     bx.set_ylabel("loose bulk density (kg/m3)")
-    bx.legend(fontsize=7, loc="lower right")
+    rho = summary["bulk_densities_kg_m3"]
+    bx.set_ylim(min(rho) - 40.0, max(max(rho), ASSUMED_BULK_DENSITY) + 25.0)
+    bx.legend(fontsize=7, loc="center right")
     fig.savefig(path, dpi=120)
