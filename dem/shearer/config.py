@@ -350,9 +350,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "mesh": dict(segments_per_turn=48, vane_radial_divisions=1, barrel_segments=24,
                      end_plate_segments=32, floor_tile=0.10),
         "zones": dict(conveyor_height=0.15, n_sections=6),
-        "metrics": dict(steady_window_start=1.0, steady_window_end=2.0, bulk_density=850.0),
+        "metrics": dict(steady_window_start=2.0, steady_window_end=4.0, bulk_density=850.0),
         "coal": dict(radius=0.008),
-        "run": dict(duration=2.0, sample_interval=0.02),
+        "run": dict(duration=4.0, sample_interval=0.02),
     },
     # the seed's 1:2 test bench: Dy 0.42 m, width 0.45 m, hub 0.15–0.24 m, 45 rpm, 1 m/min
     "lab": {

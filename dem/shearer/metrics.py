@@ -187,11 +187,14 @@ def swept_distance(cfg: ShearerConfig, positions: np.ndarray, t: float) -> np.nd
     return np.hypot(np.maximum(p[:, 0] - c[0], 0.0), p[:, 2] - c[2])
 
 
-def in_swept_envelope(cfg: ShearerConfig, positions: np.ndarray, t: float) -> np.ndarray:
-    """Bool mask: centres inside the envelope the cutting circle has swept by time t (s),
-    over the web depth 0 ≤ y ≤ B: the coal the drum has really cut (its origin positions)."""
+def in_swept_envelope(cfg: ShearerConfig, positions: np.ndarray, t: float,
+                      radii: np.ndarray | float = 0.0) -> np.ndarray:
+    """Bool mask: particles (origin positions, m; ``radii``, m) that reach into the envelope the
+    cutting circle has swept by time t (s) — swept distance below R_c + radius — over the web
+    depth 0 ≤ y ≤ B: the coal the drum has really cut. A lump is indivisible: one the pick
+    circle passes through is cut (the same rule removes the pocket at t = 0)."""
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    return ((swept_distance(cfg, p, t) < cfg.cutting_radius)
+    return ((swept_distance(cfg, p, t) < cfg.cutting_radius + np.asarray(radii, dtype=np.float64))
             & (p[:, 1] >= 0.0) & (p[:, 1] <= cfg.drum.width))
 
 
@@ -285,8 +288,13 @@ def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, m
                            "p_trend_loading": math.nan, "p_trend_outflow": math.nan,
                            "lag1_autocorrelation": math.nan, "n_fated": 0.0, "confidence": confidence,
                            "alpha": alpha, "reason": ""}
-    if m < 2:
-        out["reason"] = f"the span ({start:g}, {end:g}] s holds fewer than 2 batches of {b:.3g} s"
+    if m < 2:  # a value over the whole span, no interval
+        inside = sel & (ft > start + 0.5 * sample_interval) & (ft <= end + 0.5 * sample_interval)
+        n_all = float(w[inside].sum())
+        out.update(window=[start, end], n_batches=max(m, 0), n_fated=n_all,
+                   reason=f"the span ({start:g}, {end:g}] s holds fewer than 2 batches of {b:.3g} s: no interval")
+        if n_all > 0:
+            out["value"] = 100.0 * float(w[inside & (f == CONVEYOR)].sum()) / n_all
         return out
     edges = start + b * np.arange(m + 1) + 0.5 * sample_interval  # batch k: sample times in (t0 + k b, t0 + (k+1) b]
     k = np.searchsorted(edges, ft[sel], side="right") - 1

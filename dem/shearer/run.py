@@ -262,7 +262,7 @@ def _sample(sim, cfg: ShearerConfig, zones: metrics.Zones, origin: np.ndarray, b
     exc[fates.n_wall:] = False  # the gap's loose fill is not excavated coal
     codes = metrics.classify(zones, pos, t)
     fates.update(sim, cfg, codes, exc, crusher)
-    cut = metrics.in_swept_envelope(cfg, origin, t)
+    cut = metrics.in_swept_envelope(cfg, origin, t, sim.radii)
     fated = cut & (fates.fate != metrics.FATE_NONE)
     zm = metrics.zone_masses(codes, mass, exc)
     fill = metrics.filling_rate(pos, t, cfg, mass)
@@ -392,7 +392,7 @@ def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fa
     scale = metrics.scale_numbers(cfg)
     end = min(cfg.metrics.steady_window_end, sim.time)
     fate, ftime = fates.fate, fates.time
-    counted = (metrics.in_swept_envelope(cfg, origin, sim.time) | (fate == metrics.CRUSHED)) & fates.wall
+    counted = (metrics.in_swept_envelope(cfg, origin, sim.time, sim.radii) | (fate == metrics.CRUSHED)) & fates.wall
     rate_args = (end, scale["vane_passage_s"], interval)
     st = metrics.steady_fate_rate(fate, ftime, counted, None, cfg.metrics.steady_window_start, *rate_args)
     window = tuple(st["window"])

@@ -164,6 +164,9 @@ def test_swept_envelope_is_the_path_of_the_cutting_circle(cfg):
     assert swept_distance(cfg, pts[:1], t)[0] == pytest.approx(0.9 * Rc)
     assert swept_distance(cfg, pts[2:3], t)[0] == pytest.approx(0.95 * Rc)
     assert in_swept_envelope(cfg, pts, t).tolist() == [True, False, True, False, False]
+    # a lump the pick circle passes through is cut: within R_c + its radius
+    near = np.array([[c[0] + Rc + 0.005, 0.5 * B, c[2]]])
+    assert not in_swept_envelope(cfg, near, t)[0] and in_swept_envelope(cfg, near, t, 0.006)[0]
     # the drum reaches the first point (inside its circle), not the one behind it
     assert within_reach(cfg, pts, t, 0.01).tolist() == [True, False, False, False, True]
 
@@ -243,9 +246,11 @@ def test_steady_fate_rate_flags_a_transient_and_a_trend():
     fate = np.where(rng.random(ft.size) < 0.5, CONVEYOR, DRUM_TRACK).astype(np.int8)
     r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 0.0, 10.0, 0.5, 0.05)
     assert not r["steady"] and "outflow" in r["reason"]
-    # too short a span
-    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 9.0, 10.0, 0.5, 0.05)
-    assert not r["steady"] and "batches" in r["reason"]
+    # too short a span for an interval: the value over it, no interval, not steady
+    r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 9.5, 10.0, 0.5, 0.05)
+    late = ft > 9.525
+    assert r["value"] == pytest.approx(100.0 * np.mean(fate[late] == CONVEYOR))
+    assert not r["steady"] and "no interval" in r["reason"] and math.isnan(r["interval"][0])
 
 
 def test_steady_fate_rate_counts_only_the_selected_fated_coal():

@@ -27,10 +27,11 @@ def test_dem_study_end_to_end(tmp_path: Path, packing_cache) -> None:
     runs = pd.read_csv(out / "runs.csv")
     assert len(runs) == 10 and (runs["status"] == "ok").all()
     assert set(runs["loading_mode"]) == {"ejection", "pushing"}
-    for col in ("loading_rate", "axial_velocity", "excavated_mass", "zone_mass.conveyor", "steady_loading_rate",
-                "section_loading_rate.0", "filling_rate.input", "n_particles", "dt"):
+    for col in ("loading_rate", "loading_rate_cumulative", "axial_velocity", "excavated_mass", "zone_mass.conveyor",
+                "steady", "section_share.0", "filling_rate.input", "fate.run.count.conveyor", "n_particles", "dt"):
         assert col in runs.columns, col
-    assert ((runs["loading_rate"] >= 0) & (runs["loading_rate"] <= 100)).all()
+    lr = runs["loading_rate_cumulative"]
+    assert ((lr >= 0) & (lr <= 100)).all()
     assert (runs["excavated_mass"] > 0).all()
     zone_sum = runs[[f"zone_mass.{z}" for z in ("conveyor", "gap", "drum_track", "other")]].sum(axis=1)
     assert ((zone_sum - runs["excavated_mass"]).abs() <= 1e-9 * runs["excavated_mass"]).all()
@@ -38,7 +39,7 @@ def test_dem_study_end_to_end(tmp_path: Path, packing_cache) -> None:
     recs = pd.read_csv(out / "recommendations.csv")
     assert set(recs["group"]) == {"ejection", "pushing"}
     assert all(0.35 <= b <= 0.85 for b in recs["barrel_ratio"])
-    assert all(math.isfinite(v) for v in recs["loading_rate_predicted_mean"])
+    assert all(math.isfinite(v) for v in recs["loading_rate_cumulative_predicted_mean"])
     for name in ("report.md", "manifest.json", "confirmations.csv"):
         assert (out / name).exists(), name
     # a second identical study runs no DEM and gives the same table
