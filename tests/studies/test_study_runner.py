@@ -203,3 +203,20 @@ def test_constraints_from_the_config_bind(tmp_path: Path, capsys) -> None:  # no
     assert BumpEvaluator.truth(opt["barrel_ratio"], opt["helical_angle"])["axial_velocity"] < 0.42
     assert recs.loc["ejection", "helical_angle"] > opt["helical_angle"] + 2
     assert "DEM runs" in capsys.readouterr().err
+
+
+def test_report_says_what_scale_the_answer_holds_for_and_how_many_runs_were_steady():
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from dem.shearer.config import PRESET_SCOPE
+    from studies.report import _scale_lines
+
+    cfg = SimpleNamespace(dem=SimpleNamespace(preset="smoke"))
+    runs = pd.DataFrame({"status": ["ok", "ok", "failed", "ok"], "steady": [True, False, None, True]})
+    text = "\n".join(_scale_lines(cfg, runs))
+    assert PRESET_SCOPE["smoke"] in text and "not read its recommendation as a design answer" in text
+    assert "2 of 3 finished runs" in text
+    paper = "\n".join(_scale_lines(SimpleNamespace(dem=SimpleNamespace(preset="paper")), runs.iloc[:0]))
+    assert "design answers" in paper and "Steady cut" not in paper
