@@ -12,7 +12,8 @@ the same way for every seed:
    ``cloud_fraction`` (0.35) of the column's volume (counted with the bounding spheres: for
    spheres the solid fraction), all at rest. 0.35 is near the densest random cloud (random
    sequential addition jams at 0.38), so the particles fall least: the fall sets the
-   packing — a cloud of 0.15 (its top falling twice as far) gives a bed denser by 0.02 in φ.
+   packing — a cloud of 0.15 (2.3 times as tall) gives φ 0.542 instead of 0.518 (4000
+   spheres of the shearer's coal, seed 0), one of 0.25 gives 0.525.
    Default side: ten particle diameters or, when more, the side whose settled bed (solid
    fraction 0.6) is as tall as wide — 0.455 m (15 diameters) for 4000 spheres of 15 mm.
 2. **Pour.** The cloud falls under gravity onto the floor (a steel plane, z = 0) between four
@@ -21,10 +22,12 @@ the same way for every seed:
    cloud has had time to fall to the floor (+0.3 s); at most ``max_settle_time`` (5 s) after
    that. Whether it came to rest is reported (``settled``). The threshold is ten times the
    repose test's 0.1 µJ on purpose: EDEM's rolling law keeps a resting bed chattering
-   (``docs/rolling.md``), here at 0.2–1.3 µJ per particle, and under that chatter the bed
-   creeps denser without end (φ +0.02 in 4.5 s after it came to rest, 2000 spheres at
-   E = 1e8 Pa), which a loose poured bed does not; so the bed is measured when the pour has
-   come to rest, not after waiting for the chatter to die down.
+   (``docs/rolling.md``), here at 0.25–1.5 µJ per particle, and under that chatter the bed
+   creeps denser without end (φ 0.516 → 0.537 in the 4.5 s after it came to rest, 4000
+   spheres at E = 1e8 Pa, about linearly), which a loose poured bed does not (a bed of
+   2000 spheres of ``table1-epsd2``, EPSD2 rolling, falls to 0.016 µJ per particle and its φ
+   stays put to 1e-4 for 2.5 s); so the bed is measured when the pour has come to rest, not
+   after waiting for the chatter to die down.
 3. **Measure.** The free surface is the lowest of the highest particle tops over columns two
    diameters wide across the interior; the measurement volume is the box ``margin`` (2)
    diameters (d = 2 ``radius``) inside the side walls, above the floor and below that
