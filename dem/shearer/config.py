@@ -193,7 +193,7 @@ class MetricsConfig:
 
     steady_window_start: float = 4.0  # earliest start of the steady window (its start is chosen by MSER)
     steady_window_end: float = 10.0
-    bulk_density: float = 850.0  # rho_bulk of loose coal for the filling rate (seed Eq. 3)
+    bulk_density: float = 0.0  # kg/m³, rho_bulk for the filling rate (Eq. 3); 0 = the named coal's measured pour
     rest_speed: float = 0.05  # m/s: cut coal out of the drum's reach and slower than this has a fate
 
 
@@ -288,6 +288,17 @@ class ShearerConfig:
         return self.haulage_speed / 60.0
 
     @property
+    def bulk_density(self) -> float:
+        """Loose bulk density of the coal for the filling rate, kg/m³: ``metrics.bulk_density``
+        if set (> 0), else the named coal's measured pour (``drumopt calibrate bulk-density``:
+        its bulk solid fraction × ``coal.density``)."""
+        if self.metrics.bulk_density > 0.0:
+            return self.metrics.bulk_density
+        from ..coals import load_coal
+
+        return float(load_coal(self.coal.model).calibration["bulk_solid_fraction"]) * self.coal.density
+
+    @property
     def cutting_radius(self) -> float:
         """Radius of the pick-tip circle, Dy/2 + protrusion, m."""
         return 0.5 * self.drum.vane_diameter + self.picks.protrusion
@@ -350,7 +361,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "mesh": dict(segments_per_turn=48, vane_radial_divisions=1, barrel_segments=24,
                      end_plate_segments=32, floor_tile=0.10),
         "zones": dict(conveyor_height=0.15, n_sections=6),
-        "metrics": dict(steady_window_start=2.0, steady_window_end=4.0, bulk_density=850.0),
+        "metrics": dict(steady_window_start=2.0, steady_window_end=4.0),
         "coal": dict(radius=0.008),
         "run": dict(duration=4.0, sample_interval=0.02),
     },
@@ -369,7 +380,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "mesh": dict(segments_per_turn=72, vane_radial_divisions=2, barrel_segments=36,
                      end_plate_segments=48, floor_tile=0.15),
         "zones": dict(conveyor_height=0.225, n_sections=6),
-        "metrics": dict(steady_window_start=3.0, steady_window_end=6.0, bulk_density=850.0),
+        "metrics": dict(steady_window_start=3.0, steady_window_end=6.0),
         "coal": dict(radius=0.010),
         "run": dict(duration=6.0),
     },
@@ -435,7 +446,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "zones.n_sections": (1, 1000, True, True),
     "metrics.steady_window_start": (0.0, None, True, False),
     "metrics.steady_window_end": (0.0, None, False, False),
-    "metrics.bulk_density": (0.0, None, False, False),
+    "metrics.bulk_density": (0.0, None, True, False),
     "metrics.rest_speed": (0.0, None, False, False),
     "run.duration": (0.0, None, False, False),
     "run.dt_fraction": (0.0, 1.0, False, True),
@@ -639,7 +650,12 @@ def validate(cfg: ShearerConfig) -> None:
     if cfg.coal.model not in names:
         errors.append(f"coal.model must be a named coal: one of {', '.join(names)} (got {cfg.coal.model!r})")
     else:
-        shape = load_coal(cfg.coal.model).shape
+        named = load_coal(cfg.coal.model)
+        shape = named.shape
+        if cfg.metrics.bulk_density == 0.0 and "bulk_solid_fraction" not in named.calibration:
+            errors.append(f"metrics.bulk_density = 0 takes the named coal's measured bulk density, but coal.model "
+                          f"{cfg.coal.model!r} has none: set metrics.bulk_density (kg/m³, > 0) or measure it "
+                          f"(drumopt calibrate bulk-density --coal {cfg.coal.model})")
         if shape != cfg.coal.shape:
             errors.append(f"coal.model {cfg.coal.model!r} is calibrated for {shape} particles, "
                           f"but coal.shape is {cfg.coal.shape!r}")

@@ -487,7 +487,7 @@ def filling_rate(positions: np.ndarray, t: float, cfg: ShearerConfig, masses: np
                  bulk_density: float | None = None) -> dict[str, float]:
     """Filling rate per drum half (the source study's Eq. 3), %: η = (M/ρ_bulk)/V_c × 100, M the
     mass (kg) of the particles whose centres lie in the blade envelope in that half at time t
-    (s), ρ_bulk (kg/m³, default ``cfg.metrics.bulk_density``) and V_c from
+    (s), ρ_bulk (kg/m³, default ``cfg.bulk_density``: the coal's measured pour) and V_c from
     :func:`envelope_volumes`, for both readings of the halves:
 
     * axial — the **input** half (y > B/2, the end-plate end, deep in the seam) and the
@@ -496,7 +496,7 @@ def filling_rate(positions: np.ndarray, t: float, cfg: ShearerConfig, masses: np
 
     The vane volume is taken as spread evenly between front and rear (exact on average over a
     vane passage)."""
-    rho = cfg.metrics.bulk_density if bulk_density is None else float(bulk_density)
+    rho = cfg.bulk_density if bulk_density is None else float(bulk_density)
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     env = in_blade_envelope(p, t, cfg)
     w = _weights(masses, p.shape[0])

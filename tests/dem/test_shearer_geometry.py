@@ -109,6 +109,7 @@ def test_overrides_parse_and_apply_in_every_form():
     ({"coal_wall.height": 0.8}, "coal_wall.height", ">= 1.03"),
     ({"run.duration": 120.0, "metrics.steady_window_end": 100.0}, "coal_wall.length", ">= 4.32"),
     ({"drum.start_engagement": 1.2}, "drum.start_engagement", "[0, 1]"),
+    ({"coal.model": "table1-epsd2"}, "metrics.bulk_density", "has none"),  # no measured pour: say so
     ({"drum.start_embedment": 0.2}, "drum.start_embedment", "replaced by drum.start_engagement"),
     ({"drum.width": -0.9}, "drum.width", "> 0"),
     ({"drum.vane_thickness": 0}, "drum.vane_thickness", "> 0"),

@@ -359,7 +359,7 @@ def test_envelope_volumes_and_filling_rate(cfg):
         _on_ring(c, 0.6 * d.vane_diameter, 0.0, 0.25 * d.width),  # outside the envelope
     ])
     m = np.array([0.2, 0.3, 0.4, 5.0])
-    rho = cfg.metrics.bulk_density
+    rho = cfg.bulk_density
     eta = filling_rate(pts, t, cfg, m)
     assert eta["input"] == pytest.approx(100.0 * 0.5 / rho / vols["input"])
     assert eta["conveying"] == pytest.approx(100.0 * 0.4 / rho / vols["conveying"])
@@ -372,10 +372,21 @@ def test_envelope_volumes_and_filling_rate(cfg):
     assert eta["rear"] == pytest.approx(100.0 * 0.2 / rho / vols["rear"])
 
 
+def test_bulk_density_is_the_named_coals_measured_pour():
+    from dem.coals import load_coal
+
+    phi = load_coal("coal-calibrated").calibration["bulk_solid_fraction"]
+    cfg = resolve("smoke")
+    assert cfg.bulk_density == pytest.approx(phi * cfg.coal.density)
+    assert 640.0 < cfg.bulk_density < 680.0  # the pour measured 660 ± 4 kg/m³ (docs/calibration.md)
+    assert resolve("smoke", {"metrics.bulk_density": 850.0}).bulk_density == 850.0
+    assert resolve("smoke", {"coal.density": 1400.0}).bulk_density == pytest.approx(phi * 1400.0)
+
+
 def test_filling_rate_full_envelope_is_100_percent():
     cfg = resolve("lab")
     vols = envelope_volumes(cfg)
-    rho = cfg.metrics.bulk_density
+    rho = cfg.bulk_density
     c = drum_center_at(cfg, 0.0)
     rm = 0.25 * (cfg.drum.barrel_diameter + cfg.drum.vane_diameter)
     pts = np.array([_on_ring(c, rm, 0.0, 0.6 * cfg.drum.width), _on_ring(c, rm, 0.0, 0.2 * cfg.drum.width)])

@@ -70,6 +70,9 @@ def test_zone_masses_sum_to_excavated_and_the_fates_add_up(smoke_run):
     # the cut coal is fated, in the drum or unsettled at the end; the drum fully engaged cuts from t = 0
     assert run["none"] == f["in_drum_at_end"]["count"] + f["unsettled_at_end"]["count"]
     assert run["none"] > 0 and f["in_drum_at_end"]["count"] > 0
+    # the drum really removes the coal of its swept envelope: all but a few of those lumps have
+    # moved off their bonded place (excavated), been fated or crushed (measured 0.2 s in: see n)
+    assert f["n_cut"] > 0 and f["n_cut_removed"] >= 0.9 * f["n_cut"], (f["n_cut_removed"], f["n_cut"])
     for k, v in f["window"]["count"].items():
         assert 0 <= v <= run[k], k
     fated = sum(v for k, v in run.items() if k != "none")
@@ -178,3 +181,13 @@ def test_cli_run_writes_the_run_directory(cache, tmp_path, capsys):
     rc = main(["dem", "run", "--preset", "smoke", "--set", "drum.helical_angle=90", "--out", str(tmp_path)])
     assert rc == 2
     assert "drum.helical_angle" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_ejection_loads_more_than_pushing_at_the_same_drum(cache):
+    """The source study's headline (its Table 2: ejection loads ~20 points more than pushing):
+    on the smoke drum at Dg/Dy 0.5, α 15°, the steady fate-based loading rate in ejection lies
+    above pushing by more than both 95 % intervals' half-widths together (two 4-s runs)."""
+    ej, pu = (run_scenario({"preset": "smoke", "loading_mode": m, "seed": 0}) for m in ("ejection", "pushing"))
+    h = sum(0.5 * (s["loading_rate_interval"][1] - s["loading_rate_interval"][0]) for s in (ej, pu))
+    assert ej["loading_rate"] - pu["loading_rate"] > h, (ej["loading_rate"], pu["loading_rate"], h)
