@@ -243,7 +243,7 @@ class ShearerEvaluator:
     the surrogate's outputs (``loading_rate`` [%], ``axial_velocity`` [m/s]).
     """
 
-    NOT_METRICS = ("config", "build", "versions", "overrides", "steady_info", "scale", "preset", "barrel_ratio",
+    NOT_METRICS = ("config", "build", "versions", "overrides", "scale", "preset", "barrel_ratio",
                    "helical_angle", "loading_mode", "seed")
 
     def __init__(self, preset: str = "smoke", overrides: dict[str, Any] | None = None) -> None:

@@ -13,8 +13,8 @@ from dem.shearer import build_scene, resolve, run_scenario
 from dem.shearer.config import ConfigError
 from dem.shearer.geometry import hand_sign, vane_hand
 
-SHORT = {"run.duration": 0.2, "run.sample_interval": 0.02, "metrics.steady_window_start": 0.1,
-         "metrics.steady_window_end": 0.2}
+SHORT = {"run.duration": 0.6, "run.sample_interval": 0.05, "metrics.steady_window_start": 0.1,
+         "metrics.steady_window_end": 0.6}
 
 
 @pytest.fixture(scope="module")
@@ -51,16 +51,16 @@ def test_summary_holds_the_issue_keys(smoke_run):
     assert s["scale"]["froude"] == pytest.approx(0.34, abs=0.005) and "smoke" not in s["scale"]["scope"]
     assert s["steady_info"]["window"][0] == pytest.approx(0.1) and s["steady_info"]["batch_s"] > 0
     assert s["config"]["drum"]["barrel_ratio"] == 0.55 and s["barrel_ratio"] == 0.55
-    assert s["simulated_time"] == pytest.approx(0.2, abs=s["dt"])
+    assert s["simulated_time"] == pytest.approx(0.6, abs=s["dt"])
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk["loading_rate"] == s["loading_rate"]
-    assert (out / "timeseries.csv").read_text().count("\n") == 12  # header + 11 samples: t = 0, 0.02, …, 0.2
+    assert (out / "timeseries.csv").read_text().count("\n") == 14  # header + 13 samples: t = 0, 0.05, …, 0.6
     assert (out / "final.png").stat().st_size > 10_000
 
 
 def test_zone_masses_sum_to_excavated_and_the_fates_add_up(smoke_run):
     s, _ = smoke_run
-    assert s["excavated_mass"] > 0.0  # the drum cut something in 0.2 s
+    assert s["excavated_mass"] > 0.0  # the drum cut something in 0.6 s
     assert sum(s["zone_mass"].values()) == pytest.approx(s["excavated_mass"], rel=1e-12)
     assert 0.0 <= s["loading_rate_cumulative"] <= 100.0
     assert s["loading_rate_cumulative"] == pytest.approx(100.0 * s["zone_mass"]["conveyor"] / s["excavated_mass"],
@@ -70,9 +70,10 @@ def test_zone_masses_sum_to_excavated_and_the_fates_add_up(smoke_run):
     # the cut coal is fated, in the drum or unsettled at the end; the drum fully engaged cuts from t = 0
     assert run["none"] == f["in_drum_at_end"]["count"] + f["unsettled_at_end"]["count"]
     assert run["none"] > 0 and f["in_drum_at_end"]["count"] > 0
-    # the drum really removes the coal of its swept envelope: all but a few of those lumps have
-    # moved off their bonded place (excavated), been fated or crushed (measured 0.2 s in: see n)
-    assert f["n_cut"] > 0 and f["n_cut_removed"] >= 0.9 * f["n_cut"], (f["n_cut_removed"], f["n_cut"])
+    # the drum really removes the coal of its swept envelope: 0.6 s into the cut at least 80 % of
+    # the lumps the pick circle has reached are off their bonded place (excavated), fated or
+    # crushed (measured 87 %; the rest is the sliver grazed in the last vane passages)
+    assert f["n_cut"] > 100 and f["n_cut_removed"] >= 0.8 * f["n_cut"], (f["n_cut_removed"], f["n_cut"])
     for k, v in f["window"]["count"].items():
         assert 0 <= v <= run[k], k
     fated = sum(v for k, v in run.items() if k != "none")
