@@ -54,14 +54,15 @@ def test_flaky_fails_reproducibly() -> None:
 def test_dem_evaluator_passes_the_point_and_returns_metrics(monkeypatch) -> None:
     import dem.shearer
 
-    ev = make_evaluator("dem:shearer", "smoke", {"run.duration": 2.0})  # building imports nothing
+    over = {"run.duration": 3.0, "metrics.steady_window_end": 3.0}
+    ev = make_evaluator("dem:shearer", "smoke", over)  # building imports nothing
     point = {"barrel_ratio": 0.5, "helical_angle": 12.0, "loading_mode": "pushing", "seed": 3, "attempt": 1}
     cfg = ev.scenario_config(point)
-    assert cfg == {"preset": "smoke", "run.duration": 2.0, "barrel_ratio": 0.5, "helical_angle": 12.0,
+    assert cfg == {"preset": "smoke", **over, "barrel_ratio": 0.5, "helical_angle": 12.0,
                    "loading_mode": "pushing", "seed": 3}
     resolved, seed, _ = dem.shearer.scenario_config(cfg)  # the scenario understands it
     assert (resolved.drum.barrel_ratio, resolved.drum.helical_angle, resolved.loading_mode, seed,
-            resolved.run.duration) == (0.5, 12.0, "pushing", 3, 2.0)
+            resolved.run.duration) == (0.5, 12.0, "pushing", 3, 3.0)
     seen = []
 
     def fake(config):
@@ -71,7 +72,7 @@ def test_dem_evaluator_passes_the_point_and_returns_metrics(monkeypatch) -> None
 
     monkeypatch.setattr(dem.shearer, "run_scenario", fake)
     (out,) = ev([point])
-    assert seen == [cfg]
+    assert seen == [{**cfg, "attempt": 1}]  # a retry: the scenario draws another drum start phase
     assert out == {"loading_rate": 40.0, "axial_velocity": 0.3, "zone_mass": {"conveyor": 1.0}}
     check_available("dem:shearer")  # the scenario exists in this version
 
