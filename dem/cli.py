@@ -118,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
           f"by mass {f(s['loading_rate_mass'])} %; cumulative {f(s['loading_rate_cumulative'])} %")
     print(f"  axial velocity {f(s['axial_velocity'], '.3f')} m/s; cut coal by fate over the run: "
           + ", ".join(f"{k} {int(v)}" for k, v in fate["run"]["count"].items() if k != "none")
-          + f"; in the drum at the end {fate['in_drum_at_end']['count']}, loosened (not counted) "
+          + f"; in the drum or its path at the end {fate['in_reach_at_end']['count']}, loosened (not counted) "
           f"{fate['loosened']['count']}")
     print("  section share (face → end plate): " + " ".join(f(x, ".1f") for x in s["section_share"])
           + " %; filling rate " + ", ".join(f"{k} {f(v)} %" for k, v in s["filling_rate"].items()))

@@ -199,12 +199,14 @@ def in_swept_envelope(cfg: ShearerConfig, positions: np.ndarray, t: float,
 
 
 def within_reach(cfg: ShearerConfig, positions: np.ndarray, t: float, margin: float) -> np.ndarray:
-    """Bool mask: centres the drum may still move at time t (s): within R_c + ``margin`` (m) of
-    its axis and −margin ≤ y ≤ B + margin."""
+    """Bool mask: centres the drum may still move at or after time t (s): within R_c + ``margin``
+    (m) of the path its axis has still to travel — of the axis itself behind it, of the cutting
+    height band ahead of it (hypot(min(x − x_c(t), 0), z − z_c)), since the drum hauls on into
+    coal lying in its path — and −margin ≤ y ≤ B + margin."""
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     c = drum_center_at(cfg, t)
-    rho = np.hypot(p[:, 0] - c[0], p[:, 2] - c[2])
-    return (rho < cfg.cutting_radius + margin) & (p[:, 1] >= -margin) & (p[:, 1] <= cfg.drum.width + margin)
+    ahead = np.hypot(np.minimum(p[:, 0] - c[0], 0.0), p[:, 2] - c[2])
+    return (ahead < cfg.cutting_radius + margin) & (p[:, 1] >= -margin) & (p[:, 1] <= cfg.drum.width + margin)
 
 
 def update_fates(fate: np.ndarray, fate_time: np.ndarray, codes: np.ndarray, reach: np.ndarray,
@@ -261,7 +263,8 @@ def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, m
     1. The span is cut into m batches of ``batch`` seconds (a whole number of samples of
        ``sample_interval`` s); C_k is the conveyor-fated and N_k all fated coal of batch k.
     2. The ratio estimator R = ΣC_k/ΣN_k has the batch-means standard error
-       √(Σ(C_k − R N_k)²/(m(m − 1)))/N̄ and the ``confidence`` interval R ± t_{m−1}·se.
+       √(Σ(C_k − R N_k)²/(m(m − 1)))/N̄ and the ``confidence`` interval R ± t_{m−1}·se,
+       clipped to [0, 100] %.
     3. ``steady``: at least ``min_batches`` batches, and neither the batch loading rates
        100·C_k/N_k nor the outflow rate N_k/batch (coal leaving the drum per second) has a
        linear trend in time that a two-sided t-test of the slope finds at level ``alpha``. A
@@ -312,7 +315,7 @@ def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, m
     R = float(C.sum() / N.sum())
     se = math.sqrt(float(((C - R * N) ** 2).sum()) / (m * (m - 1))) / float(N.mean())
     h = float(stats.t.ppf(0.5 + 0.5 * confidence, m - 1)) * se
-    out["interval"] = [100.0 * (R - h), 100.0 * (R + h)]
+    out["interval"] = [max(0.0, 100.0 * (R - h)), min(100.0, 100.0 * (R + h))]  # a share lies in [0, 100] %
     x = 100.0 * C / N
     if m >= 3:
         centres = start + b * (np.arange(m) + 0.5)

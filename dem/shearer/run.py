@@ -437,7 +437,7 @@ def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fa
         "loading_rate_inflow": inflow,
         "fate": {"run": both(counted), "window": both(in_window),
                  "n_cut": int(counted.sum()), "n_cut_removed": int((counted & (exc | (fate != metrics.FATE_NONE))).sum()),
-                 "in_drum_at_end": {"count": int((unfated & reach).sum()), "mass": float(mass[unfated & reach].sum())},
+                 "in_reach_at_end": {"count": int((unfated & reach).sum()), "mass": float(mass[unfated & reach].sum())},
                  "unsettled_at_end": {"count": int((unfated & ~reach).sum()),
                                       "mass": float(mass[unfated & ~reach].sum())},
                  "loosened": {"count": int(loosened.sum()), "mass": float(mass[loosened].sum()),

@@ -167,8 +167,10 @@ def test_swept_envelope_is_the_path_of_the_cutting_circle(cfg):
     # a lump the pick circle passes through is cut: within R_c + its radius
     near = np.array([[c[0] + Rc + 0.005, 0.5 * B, c[2]]])
     assert not in_swept_envelope(cfg, near, t)[0] and in_swept_envelope(cfg, near, t, 0.006)[0]
-    # the drum reaches the first point (inside its circle), not the one behind it
-    assert within_reach(cfg, pts, t, 0.01).tolist() == [True, False, False, False, True]
+    # the drum reaches what lies inside its circle or ahead in its path (the corner not cut yet),
+    # not what lies behind it
+    assert within_reach(cfg, pts, t, 0.01).tolist() == [True, True, False, False, True]
+    assert not within_reach(cfg, np.array([[c[0] + 5.0, 0.5 * B, c[2] + 1.2 * Rc]]), t, 0.01)[0]  # above the band
 
 
 def test_update_fates_conveyor_at_once_others_at_rest_out_of_reach():

@@ -68,8 +68,8 @@ def test_zone_masses_sum_to_excavated_and_the_fates_add_up(smoke_run):
     f = s["fate"]
     run = f["run"]["count"]
     # the cut coal is fated, in the drum or unsettled at the end; the drum fully engaged cuts from t = 0
-    assert run["none"] == f["in_drum_at_end"]["count"] + f["unsettled_at_end"]["count"]
-    assert run["none"] > 0 and f["in_drum_at_end"]["count"] > 0
+    assert run["none"] == f["in_reach_at_end"]["count"] + f["unsettled_at_end"]["count"]
+    assert run["none"] > 0 and f["in_reach_at_end"]["count"] > 0
     # the drum really removes the coal of its swept envelope: 0.6 s into the cut at least 80 % of
     # the lumps the pick circle has reached are off their bonded place (excavated), fated or
     # crushed (measured 87 %; the rest is the sliver grazed in the last vane passages)
