@@ -27,6 +27,40 @@ from studies.config import StudyConfig, load_config
 __all__ = ["write_plots", "write_report", "regenerate", "markdown_table"]
 
 Z95 = 1.959963984540054
+# a DEM run counts as on a slice when each other continuous input lies within this fraction
+# of its range of the slice's value (the group's recommendation)
+SLICE_HALF_WIDTH = 0.15
+# axis labels with units for the shearer's names; any other name is shown as it is
+AXIS_LABELS = {
+    "barrel_ratio": "barrel ratio Dg/Dy [-]",
+    "helical_angle": "helical angle α [deg]",
+    "loading_rate": "loading rate [%]",
+    "loading_rate_mass": "loading rate by mass [%]",
+    "loading_rate_cumulative": "cumulative loading rate [%]",
+    "axial_velocity": "axial velocity [m/s]",
+    "filling_rate": "filling rate [%]",
+    "drum_torque": "drum torque [N m]",
+    "haulage_speed": "haulage speed [m/min]",
+    "rotation_speed": "rotation speed [rpm]",
+}
+
+
+def axis_label(name: str) -> str:
+    """``name`` with its unit where the shearer's vocabulary knows it."""
+    return AXIS_LABELS.get(name, name)
+
+
+def near_slice(runs: pd.DataFrame, at: dict[str, float], x: str,
+               ranges: dict[str, tuple[float, float]]) -> np.ndarray:
+    """Mask of ``runs`` whose other continuous inputs lie within ``SLICE_HALF_WIDTH`` of
+    their range of ``at`` (the slice through ``at`` along ``x``)."""
+    mask = np.ones(len(runs), dtype=bool)
+    for k, (lo, hi) in ranges.items():
+        if k != x and k in runs:
+            mask &= np.abs(runs[k].to_numpy(float) - at[k]) <= SLICE_HALF_WIDTH * (hi - lo)
+    return mask
+
+
 COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 
@@ -80,12 +114,17 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                     ax.fill_between(grid, m - Z95 * s, m + Z95 * s, color=colour, alpha=0.2,
                                     lw=0, label=f"{label}: 95 % band")
                 if len(g_runs):
-                    doe = g_runs[g_runs["stage"] == "doe"]
-                    conf = g_runs[g_runs["stage"] == "confirm"]
+                    near = near_slice(g_runs, at, x, cfg.design.continuous)
+                    on, off = g_runs[near], g_runs[~near]
+                    doe = on[on["stage"] == "doe"]
+                    conf = on[on["stage"] == "confirm"]
                     ax.plot(doe[x], doe[o], "o", ms=4, color=colour, mfc="none",
                             label=f"{label}: DEM (design)")
                     ax.plot(conf[x], conf[o], "^", ms=5, color=colour,
                             label=f"{label}: DEM (confirmation)")
+                    if len(off):
+                        ax.plot(off[x], off[o], ".", ms=3, color=colour, alpha=0.25,
+                                label=f"{label}: DEM off the slice")
                 if len(rec) and pd.notna(rec[x].iloc[0]):
                     cm = rec.get(f"{o}_confirmed_mean", pd.Series([np.nan])).iloc[0]
                     cs = rec.get(f"{o}_confirmed_std", pd.Series([np.nan])).iloc[0]
@@ -93,10 +132,11 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                         ax.errorbar([rec[x].iloc[0]], [cm], yerr=[0 if pd.isna(cs) else cs],
                                     fmt="*", ms=12, color=colour, mec="k",
                                     label=f"{label}: recommendation (confirmed)")
-                ax.set_ylabel(o)
-        axes[-1].set_xlabel(x)
+                ax.set_ylabel(axis_label(o))
+        axes[-1].set_xlabel(axis_label(x))
         others = [k for k in cfg.design.continuous if k != x]
-        note = f" (other inputs at each group's recommendation: {', '.join(others)})" if others else ""
+        note = (f"\nother inputs at each group's recommendation ({', '.join(others)}); DEM runs "
+                f"within {SLICE_HALF_WIDTH:.0%} of their range of it marked, the rest faint") if others else ""
         axes[0].set_title(f"{cfg.study.name}: outputs vs {x}{note}", fontsize=9)
         axes[0].legend(fontsize=7, ncol=2)
         path = pdir / f"slice_{x}.png"
@@ -118,8 +158,8 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
             if len(g_runs):
                 ax.plot(g_runs[o1], g_runs[o2], ".", color=colour, alpha=0.4,
                         label=f"{label}: DEM runs")
-        ax.set_xlabel(f"{o1} (predicted mean)")
-        ax.set_ylabel(f"{o2} (predicted mean)")
+        ax.set_xlabel(f"{axis_label(o1)} (predicted mean)")
+        ax.set_ylabel(f"{axis_label(o2)} (predicted mean)")
         ax.set_title(f"{cfg.study.name}: Pareto set", fontsize=9)
         ax.legend(fontsize=7)
         path = pdir / "pareto.png"
@@ -148,7 +188,7 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
         ax1.set_ylabel("recommended design\n(fraction of range)")
         ax1.set_ylim(-0.05, 1.05)
         ax1.legend(fontsize=7, ncol=2)
-        ax2.set_ylabel(cfg.optimise.objective)
+        ax2.set_ylabel(axis_label(cfg.optimise.objective))
         ax2.set_xlabel("confirmation round")
         ax2.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax2.legend(fontsize=7, ncol=2)

@@ -162,10 +162,16 @@ def _git_commit() -> dict[str, Any]:
 
 
 class _Progress:
-    """A tqdm bar over DEM runs with the current best and the surrogate's state."""
+    """Progress over DEM runs: a tqdm bar on a terminal; otherwise (a log file, CI, nohup)
+    one line per finished run on ``stream``, so that a log shows the study moving."""
 
-    def __init__(self, enabled: bool, name: str) -> None:
+    def __init__(self, enabled: bool, name: str, *, log: bool = False, stream: Any = None) -> None:
         self.bar = None
+        self.name = name
+        self.stream = stream if stream is not None else sys.stdout
+        self.log = log and not enabled
+        self.total = 0
+        self.count = 0
         if enabled:
             from tqdm.auto import tqdm
 
@@ -174,13 +180,18 @@ class _Progress:
         self.info: dict[str, str] = {}
 
     def plan(self, n: int) -> None:
+        self.total += n
         if self.bar is not None:
             self.bar.total = (self.bar.total or 0) + n
             self.bar.refresh()
 
-    def done(self, n: int = 1) -> None:
+    def done(self, n: int = 1, line: str = "") -> None:
+        """``n`` runs finished; ``line`` says what the one run gave (logged without a bar)."""
+        self.count += n
         if self.bar is not None:
             self.bar.update(n)
+        elif self.log and line:
+            print(f"{self.name}: run {self.count}/{self.total} {line}", file=self.stream, flush=True)
 
     def note(self, **info: str) -> None:
         self.info.update(info)
@@ -190,6 +201,22 @@ class _Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def _run_line(row: dict[str, Any], outputs: list[str], cached: bool) -> str:
+    """One run in one line: stage, group, design, status, wall time, surrogate outputs."""
+    design = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in row["design"].items())
+    head = f"[{row['stage']} {row['group']}] {design}, seed {row['seed']}: {row['status']}"
+    if cached:
+        head += " (cached)"
+    elif isinstance(row.get("wall_time_s"), (int, float)) and math.isfinite(row["wall_time_s"]):
+        head += f" in {row['wall_time_s']:.0f} s"
+    if row["status"] == "ok":
+        vals = [f"{o} {row[o]:.4g}" for o in outputs
+                if isinstance(row.get(o), (int, float)) and math.isfinite(row[o])]
+        return head + ("; " + ", ".join(vals) if vals else "")
+    err = str(row.get("error", "")).splitlines()
+    return head + (f": {err[0][:160]}" if err else "")
 
 
 @dataclass
@@ -217,8 +244,9 @@ class StudyRunner:
                  source_text: str | None = None, progress: bool | None = None,
                  surrogate_factory: SurrogateFactory | None = None,
                  retry_failed: bool = False, cache_dir: str | Path | None = None,
-                 allow_python_evaluator: bool = False) -> None:
+                 allow_python_evaluator: bool = False, log_runs: bool = True) -> None:
         self.cfg = cfg
+        self.log_runs = bool(log_runs)  # without a progress bar, one line per finished run
         self.allow_python = bool(allow_python_evaluator)
         self.out = Path(out_dir) if out_dir is not None else cfg.results_dir()
         self.source_text = source_text
@@ -287,7 +315,7 @@ class StudyRunner:
     def _run_locked(self, t0: float) -> StudyResult:
         cfg = self.cfg
         self._prepare_dir()
-        self._progress = _Progress(self.progress_enabled, cfg.study.name)
+        self._progress = _Progress(self.progress_enabled, cfg.study.name, log=self.log_runs)
         storage = open_storage(self._storage_url())
         self._write_state("running")
         try:
@@ -425,7 +453,7 @@ class StudyRunner:
             if hit is not None and not (self.retry_failed and hit.get("status") != "ok"):
                 self._record(s, hit)
                 self.from_cache += 1
-                self._progress.done()
+                self._progress.done(line=self._line(s, cached=True))
             else:
                 todo.append(s)
         if self.from_cache:
@@ -444,7 +472,7 @@ class StudyRunner:
                 self._record(s, result)
                 self.executed += 1
                 self._write_runs()
-                self._progress.done()
+                self._progress.done(line=self._line(s, cached=False))
                 self._note_best()
         self._write_runs()
 
@@ -487,6 +515,10 @@ class StudyRunner:
         df = self.runs_frame()
         atomic_write_text(self.out / "runs.csv", df.to_csv(index=False))
         self._write_state("running")
+
+    def _line(self, s: RunSpec, cached: bool) -> str:
+        row = self.records[s.run]
+        return _run_line({**row, "design": s.design}, list(self.cfg.surrogate.outputs), cached)
 
     def _note_best(self) -> None:
         assert self._progress is not None
@@ -772,8 +804,11 @@ def run_study(study: str | Path | StudyConfig, out_dir: str | Path | None = None
               jobs: int | None = None, scheduler: str | None = None,
               progress: bool | None = None, surrogate_factory: SurrogateFactory | None = None,
               retry_failed: bool = False, cache_dir: str | Path | None = None,
-              allow_python_evaluator: bool = False) -> StudyResult:
+              allow_python_evaluator: bool = False, log_runs: bool = True) -> StudyResult:
     """Run a study (a TOML path or a :class:`StudyConfig`) and write its results directory.
+
+    Without a progress bar (``progress`` False, or stderr not a terminal) it prints one line
+    per finished run on stdout unless ``log_runs`` is False.
 
     A ``python:`` evaluator runs code the study names: it is refused unless
     ``allow_python_evaluator`` (the CLI's ``--allow-python-evaluator``)."""
@@ -786,13 +821,15 @@ def run_study(study: str | Path | StudyConfig, out_dir: str | Path | None = None
     cfg = cfg.with_execution(jobs=jobs, scheduler=scheduler)
     runner = StudyRunner(cfg, out_dir, source_text=source_text, progress=progress,
                          surrogate_factory=surrogate_factory, retry_failed=retry_failed,
-                         cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator)
+                         cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator,
+                         log_runs=log_runs)
     return runner.run()
 
 
 def resume_study(out_dir: str | Path, *, jobs: int | None = None, scheduler: str | None = None,
                  progress: bool | None = None, surrogate_factory: SurrogateFactory | None = None,
-                 retry_failed: bool = False, allow_python_evaluator: bool = False) -> StudyResult:
+                 retry_failed: bool = False, allow_python_evaluator: bool = False,
+                 log_runs: bool = True) -> StudyResult:
     """Resume (or re-finish) the study in ``out_dir``: cached runs are loaded, not rerun.
 
     The directory's ``study.toml`` may come from elsewhere: a ``python:`` evaluator in it is
@@ -817,7 +854,8 @@ def resume_study(out_dir: str | Path, *, jobs: int | None = None, scheduler: str
         jobs = run_info.get("jobs") if isinstance(run_info.get("jobs"), int) else None
     return run_study(out / "study.toml", out, jobs=jobs, scheduler=scheduler, progress=progress,
                      surrogate_factory=surrogate_factory, retry_failed=retry_failed,
-                     cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator)
+                     cache_dir=cache_dir, allow_python_evaluator=allow_python_evaluator,
+                     log_runs=log_runs)
 
 
 def read_state(out_dir: str | Path) -> dict[str, Any]:

@@ -270,3 +270,23 @@ def test_cache_key_hashes_the_resolved_config(tmp_path: Path) -> None:
     runner._ev = Ev(0.31)
     b = runner._spec("doe", 0, 0, 0, 0, design)
     assert a.seed == b.seed and a.key != b.key and a.config["resolved"]["vane_diameter"] == 0.30
+
+
+def test_without_a_bar_each_finished_run_is_one_line(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    """Issue 18 item 6: a log (no terminal) shows the study moving, one line per run with its
+    design, status and outputs; a resume says which runs came from the cache."""
+    out = tmp_path / "log"
+    first = run_study(parse_config(tiny()), out, progress=False)
+    lines = [l for l in capsys.readouterr().out.splitlines() if l.startswith("tiny: run ")]
+    n = len(first.runs)
+    assert len(lines) == n
+    assert lines[0].startswith("tiny: run 1/") and lines[-1].startswith(f"tiny: run {n}/{n} ")
+    row = first.runs.sort_values("run").iloc[0]
+    assert f"barrel_ratio {row['barrel_ratio']:.4g}" in lines[0] and ": ok" in lines[0]
+    objective = parse_config(tiny()).surrogate.outputs[0]
+    assert f"{objective} {row[objective]:.4g}" in lines[0]
+    resume_study(out, progress=False)
+    again = [l for l in capsys.readouterr().out.splitlines() if l.startswith("tiny: run ")]
+    assert len(again) == n and all("(cached)" in l for l in again)
+    run_study(parse_config(tiny()), tmp_path / "quiet", progress=False, log_runs=False)
+    assert not [l for l in capsys.readouterr().out.splitlines() if l.startswith("tiny: run ")]
