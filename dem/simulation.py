@@ -4,6 +4,7 @@ orchestration over the numba kernels of :mod:`dem.engine`."""
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -41,6 +42,16 @@ def _array(value, shape_tail: tuple[int, ...], n: int | None, name: str) -> np.n
         idx = int(np.argwhere(bad)[0][0])
         raise ValueError(f"{name} contains NaN or infinite values (first at row {idx})")
     return np.ascontiguousarray(a)
+
+
+def _is_real(x) -> bool:
+    """A real number (a bool is not one)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _is_count(x) -> bool:
+    """A non-negative whole number (int, or a float with no fraction; a bool is not one)."""
+    return _is_real(x) and math.isfinite(x) and x >= 0 and float(x).is_integer()
 
 
 def _rows(value, n=1):
@@ -120,7 +131,9 @@ class Simulation:
         self._steps = 0
         self._need_forces = True
         self._need_rebuild = True
-        self._vtk_frames: list[tuple[float, list[str]]] = []
+        # per output directory: [(time s, [(file, part)])], so each directory's series.pvd
+        # lists its own frames
+        self._vtk_frames: dict[str, list[tuple[float, list[tuple[str, int]]]]] = {}
         self.n_rebuilds = 0  # neighbour-list rebuilds so far (diagnostic)
 
     # ------------------------------------------------------------------ set-up
@@ -799,24 +812,27 @@ class Simulation:
             callback: Callable[["Simulation"], object] | None = None, every: int | None = None) -> "Simulation":
         """Advance by ``steps`` time steps or by ``duration`` (s), continuing from the last call.
 
-        ``callback(sim)`` is called every ``every`` steps (and at the end); ``progress``
+        ``callback(sim)`` is called every ``every`` steps and at the end (only at the end
+        without ``every``); ``progress``
         shows a bar in simulated time. Raises :class:`SimulationError` when the run
         becomes unstable, leaving the state of the last good check readable.
         """
         if (steps is None) == (duration is None):
             raise ValueError("give exactly one of steps or duration")
+        if steps is not None and not _is_count(steps):
+            raise ValueError(f"steps must be a non-negative whole number of time steps (got {steps!r})")
+        if duration is not None and not (_is_real(duration) and math.isfinite(duration) and duration >= 0):
+            raise ValueError(f"duration must be a non-negative, finite time in s (got {duration!r})")
+        if every is not None and not (_is_count(every) and every >= 1):
+            raise ValueError(f"every must be a positive whole number of time steps (got {every!r})")
+        if callback is not None and not callable(callback):
+            raise TypeError(f"callback must be callable as callback(sim) (got {callback!r})")
         self._prepare()
         dt = self.dt
         if duration is not None:
-            if not (math.isfinite(duration) and duration >= 0):
-                raise ValueError(f"duration must be a non-negative time in s (got {duration!r})")
             steps = int(round(duration / dt))
-        if int(steps) != steps or steps < 0:
-            raise ValueError(f"steps must be a non-negative integer (got {steps!r})")
         steps = int(steps)
-        chunk = int(every) if every else (max(1, min(steps, 2000)) if progress else max(steps, 1))
-        if chunk <= 0:
-            raise ValueError(f"every must be a positive number of steps (got {every!r})")
+        chunk = int(every) if every is not None else (max(1, min(steps, 2000)) if progress else max(steps, 1))
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -834,8 +850,10 @@ class Simulation:
                 if bar is not None:
                     bar.update(k)
                     bar.set_postfix(t=f"{self._time:.4g}s")
-                if callback is not None and (every is not None):
+                if callback is not None and every is not None:
                     callback(self)
+            if callback is not None and every is None:
+                callback(self)  # without ``every``: once, at the end
         finally:
             if bar is not None:
                 bar.close()
@@ -981,14 +999,16 @@ class Simulation:
 
     # ------------------------------------------------------------------ output
     def write_vtk(self, directory: str | os.PathLike, fields: dict[str, np.ndarray] | None = None) -> Path:
-        """Write the current frame for ParaView (particles .vtp, each mesh .vtp) and update
-        ``series.pvd`` in ``directory``; returns the .pvd path. ``fields``: extra per-particle
+        """Write the current frame for ParaView (particles .vtp as part 0, mesh wall k as
+        part k + 1) and update ``series.pvd`` in ``directory`` (the frames written there);
+        returns the .pvd path. ``fields``: extra per-particle
         arrays (n or n×3) to write, e.g. an excavated flag."""
         from .io import vtk
 
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        frame = len(self._vtk_frames)
+        frames = self._vtk_frames.setdefault(str(d.resolve()), [])
+        frame = len(frames)
         p = self._p
         files = []
         name = f"particles_{frame:05d}.vtp"
@@ -997,13 +1017,13 @@ class Simulation:
             "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64),
             "bonds": self.bonds_per_particle().astype(np.float64), "clump": p.clump.astype(np.float64),
             **{k: np.asarray(v, dtype=np.float64) for k, v in (fields or {}).items()}})
-        files.append(name)
+        files.append((name, 0))
         for k, w in enumerate(self.walls):
-            if isinstance(w, Mesh):
+            if isinstance(w, Mesh):  # each mesh its own part: wall index + 1
                 mname = f"mesh{k}_{frame:05d}.vtp"
                 vtk.write_mesh(d / mname, w.vertices_at(self._time), w.topology.tri_vertices)
-                files.append(mname)
-        self._vtk_frames.append((self._time, files))
-        entries = [(t, f) for t, fs in self._vtk_frames for f in fs]
+                files.append((mname, k + 1))
+        frames.append((self._time, files))
+        entries = [(t, f, part) for t, fs in frames for f, part in fs]
         vtk.write_pvd(d / "series.pvd", entries)
         return d / "series.pvd"

@@ -633,7 +633,7 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
     execution = ExecutionSection(
         jobs=t.get("jobs", "int", 0, check=_ge(0)),
         numba_threads=t.get("numba_threads", "int", 0, check=_ge(0)),
-        scheduler=t.get("scheduler", "str", ""),
+        scheduler=t.get("scheduler", "str", "", check=_scheduler_problem),
         retries=t.get("retries", "int", 1, check=_ge(0)),
         cache_dir=t.get("cache_dir", "str", ""),
     )
@@ -669,6 +669,20 @@ def _evaluator_problem(spec: str) -> str | None:
     from studies.evaluators import spec_problem
 
     return spec_problem(spec)
+
+
+_SCHEDULER = re.compile(r"^((tcp|tls|ucx|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):[0-9]{1,5}$"
+                        r"|^inproc://\S+$")
+
+
+def _scheduler_problem(address: str) -> str | None:
+    """A Dask scheduler address is [protocol://]host:port (checked before any connection)."""
+    if address == "" or _SCHEDULER.match(address):
+        port = address.rsplit(":", 1)[-1]
+        if address.startswith("inproc://") or address == "" or 0 < int(port) < 65536:
+            return None
+    return ("must be empty (local processes) or a Dask scheduler address [tcp://]HOST:PORT "
+            "(e.g. tcp://10.0.0.5:8786; ports 1-65535)")
 
 
 def _storage_problem(url: str) -> str | None:

@@ -263,11 +263,17 @@ class ShearerEvaluator:
 
     def resolved_config(self, point: DesignPoint) -> dict[str, Any]:
         """The scenario's full config of the run at ``point`` (every preset value filled in):
-        what the run cache key hashes, so an edited preset or default is a new run."""
+        what the run cache key hashes, so an edited preset or default, or a recalibrated
+        named coal (its contact values and bulk solid fraction), is a new run."""
+        from dem.coals import load_coal
         from dem.shearer.run import scenario_config
 
         cfg, seed, _ = scenario_config(self.scenario_config(point))
-        return {"config": cfg.to_dict(), "seed": seed}
+        # the named coal's values, not only its name: a recalibrated coal is a new run
+        coal = load_coal(cfg.coal.model).to_dict()
+        coal_values = {k: coal[k] for k in ("shape", "rolling_model", "coal_coal", "coal_steel", "radius_spread")}
+        coal_values["bulk_solid_fraction"] = coal.get("calibration", {}).get("bulk_solid_fraction")
+        return {"config": cfg.to_dict(), "seed": seed, "coal_model": coal_values}
 
     def check_design(self, design: Any, levels: int = 5) -> None:
         """Resolve the scenario config on a grid of ``levels`` values per continuous input

@@ -4,8 +4,10 @@
 with ``{"pid", "host", "started"}``. A lock already there is
 
 - **live** when its host is this host and its process still exists: :class:`StudyLocked`;
-- **stale** when its host is this host and its process is gone (a killed study), or it is
-  unreadable (torn): it is set aside with a warning and taken over;
+- **stale** when its host is this host and its process is gone (a killed study), or its PID
+  now belongs to another process (the lock records the process's start, where the system
+  tells it: Linux's boot id and start time), or it is unreadable (torn): it is set aside with
+  a warning and taken over;
 - **foreign** when its host is another: refused too (this host cannot see that process),
   with how to remove it if that study is known to be over.
 """
@@ -21,7 +23,7 @@ from typing import Any
 
 from studies.cache import CorruptFileWarning
 
-__all__ = ["LOCK_FILE", "StudyLock", "StudyLocked", "pid_alive"]
+__all__ = ["LOCK_FILE", "StudyLock", "StudyLocked", "pid_alive", "process_start"]
 
 LOCK_FILE = ".drumopt.lock"
 
@@ -43,6 +45,29 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def process_start(pid: int) -> str | None:
+    """An identifier of when process ``pid`` started ("<boot id>:<start time in clock ticks>"),
+    which a later process that reuses the PID does not share; None where the system does not
+    tell it (no /proc) or the process is gone."""
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+        stat = Path(f"/proc/{int(pid)}/stat").read_text()
+        # the command name (field 2) may hold spaces: the fields after its ')' are fixed
+        start = stat[stat.rindex(")") + 2:].split()[19]
+    except (OSError, ValueError, IndexError):
+        return None
+    return f"{boot}:{start}"
+
+
+def _holder_alive(holder: dict[str, Any]) -> bool:
+    """The lock's process still runs: its PID exists and, where both starts are known, it is
+    the same process (not a later one that reused the PID)."""
+    if not pid_alive(holder["pid"]):
+        return False
+    recorded, now = holder.get("pid_start"), process_start(holder["pid"])
+    return recorded is None or now is None or recorded == now
+
+
 class StudyLock:
     """The lock of one results directory (a context manager)."""
 
@@ -50,7 +75,8 @@ class StudyLock:
         self.path = Path(out) / LOCK_FILE
         self.held = False
         self.info = {"pid": os.getpid(), "host": socket.gethostname(),
-                     "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+                     "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                     "pid_start": process_start(os.getpid())}
 
     def holder(self) -> dict[str, Any] | None:
         """The lock file's content; None if absent; ``{}`` if unreadable."""
@@ -87,11 +113,12 @@ class StudyLock:
                 raise StudyLocked(
                     f"{self.path.parent} is in use by {where}, another host; if that study is no "
                     f"longer running there, delete {self.path} and try again")
-            if pid_alive(holder["pid"]):
+            if _holder_alive(holder):
                 raise StudyLocked(
                     f"{self.path.parent} is in use by {where}: another `drumopt study run/resume` "
                     f"is running on it; wait for it, or stop it first")
-            why = f"stale lock of {where}, which is gone"
+            why = (f"stale lock of {where}, which is gone" if not pid_alive(holder["pid"]) else
+                   f"stale lock of {where}: that PID now belongs to another process")
         else:
             import time
 

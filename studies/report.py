@@ -135,8 +135,8 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                 ax.set_ylabel(axis_label(o))
         axes[-1].set_xlabel(axis_label(x))
         others = [k for k in cfg.design.continuous if k != x]
-        note = (f"\nother inputs at each group's recommendation ({', '.join(others)}); DEM runs "
-                f"within {SLICE_HALF_WIDTH:.0%} of their range of it marked, the rest faint") if others else ""
+        note = (f"\n{', '.join(others)} at each group's recommendation;\nmarked: DEM runs within "
+                f"{SLICE_HALF_WIDTH:.0%} of the range of it, faint: the rest") if others else ""
         axes[0].set_title(f"{cfg.study.name}: outputs vs {x}{note}", fontsize=9)
         axes[0].legend(fontsize=7, ncol=2)
         path = pdir / f"slice_{x}.png"

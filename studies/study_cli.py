@@ -21,7 +21,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                        help="local worker processes (default: the study's, else one per core)")
         p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: local processes)")
-        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--quiet", action="store_true",
+                       help="no progress bar, and no line per finished run when not on a terminal")
         p.add_argument("--retry-failed", action="store_true",
                        help="run again the runs the cache records as failed")
         p.add_argument("--allow-python-evaluator", action="store_true",
@@ -97,7 +98,8 @@ def _run(args: argparse.Namespace) -> int:
     try:
         result = run_study(args.study, args.out, jobs=args.jobs, scheduler=args.scheduler,
                            progress=False if args.quiet else None, retry_failed=args.retry_failed,
-                           allow_python_evaluator=args.allow_python_evaluator)
+                           allow_python_evaluator=args.allow_python_evaluator,
+                           log_runs=not args.quiet)
     except StudyFailed as exc:
         return _failed(exc)
     _print_result(result, cfg)
@@ -118,7 +120,8 @@ def _resume(args: argparse.Namespace) -> int:
     try:
         result = resume_study(args.dir, jobs=args.jobs, scheduler=args.scheduler,
                               progress=False if args.quiet else None, retry_failed=args.retry_failed,
-                              allow_python_evaluator=args.allow_python_evaluator)
+                              allow_python_evaluator=args.allow_python_evaluator,
+                              log_runs=not args.quiet)
     except StudyFailed as exc:
         return _failed(exc)
     _print_result(result, cfg)

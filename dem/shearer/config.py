@@ -395,9 +395,9 @@ PRESET_SCOPE: dict[str, str] = {
     "lab": ("the source study's 1:2 test bench (Dy 0.42 m, 45 rpm, 1 m/min): it is not dynamically similar to "
             "the full-scale drum (Froude number 0.48 against 1.02); its answers are about the bench, not a "
             "full-scale design"),
-    "smoke": ("a 0.30 m test drum for tests and CI (Froude number 0.34 against 1.02 at full scale, 2 s of cut): "
-              "its trends have not been shown to carry to full scale; do not read its recommendation as a "
-              "design answer"),
+    "smoke": ("a 0.30 m test drum for tests and CI (Froude number 0.34 against 1.02 at full scale; a 4 s "
+              "cut, measured over its last 2 s): its trends have not been shown to carry to full scale; do "
+              "not read its recommendation as a design answer"),
 }
 
 

@@ -50,6 +50,25 @@ SUMMARY_KEYS = ("loading_rate", "loading_rate_interval", "steady", "steady_info"
                 "n_particles", "dt", "simulated_time", "wall_time_s", "config")
 
 
+MAX_SEED = 2**63 - 1
+
+
+def _seed(s: Any) -> int:
+    """The run's seed: a whole number in [0, 2**63 - 1] (None is 0), else a ConfigError."""
+    if s is None:
+        return 0
+    if isinstance(s, str):
+        try:
+            s = int(s.strip())
+        except ValueError:
+            raise ConfigError(f"seed must be a whole number in [0, {MAX_SEED}], got {s!r}") from None
+    ok = isinstance(s, (int, float, np.integer, np.floating)) and not isinstance(s, bool) \
+        and math.isfinite(s) and float(s).is_integer() and 0 <= s <= MAX_SEED
+    if not ok:
+        raise ConfigError(f"seed must be a whole number in [0, {MAX_SEED}], got {s!r}")
+    return int(s)
+
+
 def scenario_config(config: Mapping[str, Any] | ShearerConfig, seed: int | None = None
                     ) -> tuple[ShearerConfig, int, dict[str, Any]]:
     """``(resolved config, seed, overrides as given)`` from a :class:`ShearerConfig` or a dict
@@ -57,7 +76,7 @@ def scenario_config(config: Mapping[str, Any] | ShearerConfig, seed: int | None 
     nested sections ...}`` (the study runner's form; its ``attempt``, the retry number, is
     read by :func:`run_scenario`, not here)."""
     if isinstance(config, ShearerConfig):
-        return config, int(seed or 0), {}
+        return config, _seed(seed), {}
     if not isinstance(config, Mapping):
         raise ConfigError(f"config must be a mapping or a ShearerConfig, got {type(config).__name__}")
     flat = dict(config)
@@ -66,10 +85,7 @@ def scenario_config(config: Mapping[str, Any] | ShearerConfig, seed: int | None 
     s = flat.pop("seed", seed)
     if seed is not None:
         s = seed
-    try:
-        s = int(s or 0)
-    except (TypeError, ValueError):
-        raise ConfigError(f"seed must be an integer, got {s!r}") from None
+    s = _seed(s)
     mode = flat.pop("loading_mode", None)
     overrides = {}
     for k, v in flat.items():

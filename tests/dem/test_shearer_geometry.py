@@ -477,3 +477,19 @@ def test_cli_scene(tmp_path, capsys):
     assert cfg.drum.helical_angle == 20 and cfg.loading_mode == "pushing"
     assert main(["dem", "scene", "--preset", "smoke", "--out", str(out), "--set", "drum.n_vanes=7"]) == 2
     assert "drum.n_vanes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [-1, 2.5, "x", True, float("nan"), 2**63])
+def test_a_bad_seed_is_named_before_any_work(seed):
+    """Issue 17: seed = -1 used to fail deep inside numpy's generator without naming it."""
+    from dem.shearer.run import scenario_config
+
+    with pytest.raises(ConfigError, match=r"seed must be a whole number in \[0, "):
+        scenario_config({"preset": "smoke", "seed": seed})
+
+
+def test_a_whole_seed_is_accepted_in_any_numeric_form():
+    from dem.shearer.run import scenario_config
+
+    for seed in (0, 7, 7.0, "7", np.int64(7)):
+        assert scenario_config({"preset": "smoke", "seed": seed})[1] == (0 if seed == 0 else 7)

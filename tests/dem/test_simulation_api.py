@@ -204,6 +204,12 @@ def test_write_vtk_writes_readable_frames(tmp_path):
         m = read_vtp(tmp_path / "out" / f"mesh{k}_{f:05d}.vtp")
         np.testing.assert_allclose(m["points"], verts, rtol=0, atol=1e-15)
         assert m["n_polys"] == len(t)
+    # the particles and the mesh are separate parts of each time step (issue 18 item 6)
+    assert {(e[1].split("_")[0], e[2]) for e in entries} == {("particles", 0), (f"mesh{k}", k + 1)}
+    # a second directory lists only its own frames (issue 17)
+    pvd2 = sim.write_vtk(tmp_path / "other")
+    assert [e[1] for e in read_pvd(pvd2)] == ["particles_00000.vtp", f"mesh{k}_00000.vtp"]
+    assert len(read_pvd(pvd)) == 6
 
 
 # --------------------------------------------------------------------------- materials
@@ -281,3 +287,30 @@ def test_free_space_collisions_conserve_momentum():
     assert sim.kinetic_energy < 0.9 * ke0  # and dissipated (e = 0.5)
     assert np.abs(p1 - p0).max() < 1e-12 * ps
     assert np.abs(l1 - l0).max() < 1e-12 * ls
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"steps": math.nan}, "steps"), ({"steps": -1}, "steps"), ({"steps": 2.5}, "steps"), ({"steps": "10"}, "steps"),
+    ({"duration": math.nan}, "duration"), ({"duration": -0.1}, "duration"), ({"duration": math.inf}, "duration"),
+    ({"steps": 10, "every": 0}, "every"), ({"steps": 10, "every": -3}, "every"), ({"steps": 10, "every": 1.5}, "every"),
+])
+def test_run_arguments_are_named_before_any_work(kwargs, name):
+    """Issue 17: a bad run() argument is a ValueError naming it (nothing has run: time stays 0)."""
+    sim = Simulation()
+    sim.add_spheres([[0, 0, 0.1]], 0.01, material="steel")
+    with pytest.raises(ValueError, match=rf"^{name} must be"):
+        sim.run(**kwargs)
+    assert sim.time == 0.0 and sim.steps == 0
+
+
+def test_callback_without_every_is_called_once_at_the_end():
+    sim = Simulation()
+    sim.add_spheres([[0, 0, 0.1]], 0.01, material="steel")
+    seen = []
+    sim.run(steps=50, callback=lambda s: seen.append(s.time))
+    assert seen == [pytest.approx(50 * sim.dt)]
+    seen.clear()
+    sim.run(steps=50, every=20, callback=lambda s: seen.append(s.time))  # 20, 40, then the end at 50
+    assert np.allclose(np.array(seen) / sim.dt, [70, 90, 100])
+    with pytest.raises(TypeError, match="callback must be callable"):
+        sim.run(steps=1, callback=3)

@@ -184,6 +184,28 @@ def test_live_lock_refuses_a_second_study(tmp_path: Path) -> None:
     assert res.executed > 0 and not (out / LOCK_FILE).exists()  # released at the end
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to tell a process's start")
+def test_a_lock_whose_pid_was_reused_is_stale(tmp_path: Path) -> None:
+    """Issue 17: a lock naming a live PID that now belongs to another process (a later one
+    that reused it) is stale, not live."""
+    from studies.lock import process_start
+
+    out = tmp_path / "s"
+    out.mkdir()
+    me = os.getpid()
+    assert process_start(me) is not None and process_start(me) == process_start(me)
+    (out / LOCK_FILE).write_text(json.dumps({"pid": me, "host": socket.gethostname(), "started": "long ago",
+                                             "pid_start": "another-boot:12345"}))
+    with pytest.warns(CorruptFileWarning, match="now belongs to another process"):
+        res = run_study(parse_config(tiny()), out, progress=False)
+    assert res.executed > 0
+    # the same PID with its own start recorded is live
+    (out / LOCK_FILE).write_text(json.dumps({"pid": me, "host": socket.gethostname(), "started": "now",
+                                             "pid_start": process_start(me)}))
+    with pytest.raises(StudyLocked, match=f"in use by process {me}"):
+        run_study(parse_config(tiny()), out, progress=False)
+
+
 def test_lock_of_another_host_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "s"
     out.mkdir()
@@ -290,3 +312,35 @@ def test_without_a_bar_each_finished_run_is_one_line(tmp_path: Path, capsys) -> 
     assert len(again) == n and all("(cached)" in l for l in again)
     run_study(parse_config(tiny()), tmp_path / "quiet", progress=False, log_runs=False)
     assert not [l for l in capsys.readouterr().out.splitlines() if l.startswith("tiny: run ")]
+
+
+def test_a_malformed_scheduler_address_is_refused_before_any_work(tmp_path: Path) -> None:
+    """Issue 17: ``--scheduler notanaddress`` used to print an error, hang 40 s and print a
+    Dask traceback; the address is now checked with the rest of the study."""
+    write_toml(tmp_path / "s.toml", toml())
+    for address in ("notanaddress", "tcp://host:99999", "http://x:1"):
+        r = drumopt("study", "run", "s.toml", "--out", "r", "--scheduler", address, "--quiet", cwd=tmp_path)
+        assert r.returncode == 2, r.stderr
+        assert "execution.scheduler" in r.stderr and "HOST:PORT" in r.stderr and "Traceback" not in r.stderr
+        assert not (tmp_path / "r").exists()
+    from studies.config import _scheduler_problem
+
+    for ok in ("", "tcp://10.0.0.5:8786", "127.0.0.1:8786", "tls://sched.example.org:8786", "inproc://a/b",
+               "tcp://[::1]:8786"):
+        assert _scheduler_problem(ok) is None, ok
+
+
+def test_the_resolved_config_holds_the_named_coals_values(monkeypatch) -> None:  # noqa: ANN001
+    """Issue 17: the cache key hashed the coal's *name*; a recalibrated coal reused old runs."""
+    import dem.coals
+    from studies.evaluators import ShearerEvaluator
+
+    point = {"barrel_ratio": 0.6, "loading_mode": "pushing", "seed": 3}
+    before = ShearerEvaluator("smoke").resolved_config(point)
+    coal = dem.coals.load_coal(before["config"]["coal"]["model"])
+    assert before["coal_model"]["coal_coal"]["sliding_friction"] == coal.coal_coal.sliding_friction
+    assert before["coal_model"]["bulk_solid_fraction"] == coal.calibration["bulk_solid_fraction"]
+    refit = coal.with_friction(coal.name, mu_r=coal.coal_coal.rolling_friction + 0.01)
+    monkeypatch.setattr(dem.coals, "load_coal", lambda name, *a, **k: refit)
+    after = ShearerEvaluator("smoke").resolved_config(point)
+    assert after["config"] == before["config"] and after["coal_model"] != before["coal_model"]
