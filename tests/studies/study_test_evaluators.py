@@ -11,6 +11,7 @@ from studies.evaluators import BumpEvaluator
 
 MARKERS = "DRUMOPT_TEST_MARKERS"      # directory: one file per execution
 KILL_AFTER = "DRUMOPT_TEST_KILL_AFTER"  # SIGKILL this process when that many runs have executed
+INTERRUPT_AFTER = "DRUMOPT_TEST_INTERRUPT_AFTER"  # SIGINT (as Ctrl-C) after that many runs
 
 
 class Killable(BumpEvaluator):
@@ -25,6 +26,8 @@ class Killable(BumpEvaluator):
         d.mkdir(parents=True, exist_ok=True)
         if KILL_AFTER in os.environ and len(list(d.glob("*.run"))) >= int(os.environ[KILL_AFTER]):
             os.kill(os.getpid(), signal.SIGKILL)
+        if INTERRUPT_AFTER in os.environ and len(list(d.glob("*.run"))) >= int(os.environ[INTERRUPT_AFTER]):
+            os.kill(os.getpid(), signal.SIGINT)
         out = super()._one(point)
         (d / f"{point['seed']}-{uuid.uuid4().hex}.run").write_text("")
         return out

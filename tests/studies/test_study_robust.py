@@ -344,3 +344,31 @@ def test_the_resolved_config_holds_the_named_coals_values(monkeypatch) -> None: 
     monkeypatch.setattr(dem.coals, "load_coal", lambda name, *a, **k: refit)
     after = ShearerEvaluator("smoke").resolved_config(point)
     assert after["config"] == before["config"] and after["coal_model"] != before["coal_model"]
+
+
+def test_ctrl_c_stops_a_study_cleanly_and_it_resumes(tmp_path: Path) -> None:
+    """Issue 17: Ctrl-C printed a KeyboardInterrupt traceback. Now: one line, exit 130, the
+    state says 'interrupted', the finished runs are kept and a resume runs only the rest."""
+    text = toml().replace('evaluator = "analytic:bump"', 'evaluator = "python:study_test_evaluators:killable"')
+    write_toml(tmp_path / "s.toml", text)
+    markers = tmp_path / "markers"
+    env = {"DRUMOPT_TEST_MARKERS": str(markers), "DRUMOPT_TEST_INTERRUPT_AFTER": "3"}
+    old = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        r = drumopt("study", "run", "s.toml", "--out", "r", "--allow-python-evaluator", "--quiet", cwd=tmp_path)
+    finally:
+        for k, v in old.items():
+            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+    assert r.returncode == 130, r.stderr
+    assert "drumopt: interrupted" in r.stderr and "Traceback" not in r.stderr
+    assert json.loads((tmp_path / "r" / "state.json").read_text())["status"] == "interrupted"
+    assert len(pd.read_csv(tmp_path / "r" / "runs.csv").query("status == 'ok'")) == 3
+    os.environ["DRUMOPT_TEST_MARKERS"] = str(markers)
+    try:
+        r = drumopt("study", "resume", "r", "--allow-python-evaluator", "--quiet", cwd=tmp_path)
+    finally:
+        del os.environ["DRUMOPT_TEST_MARKERS"]
+    assert r.returncode == 0, r.stderr
+    runs = pd.read_csv(tmp_path / "r" / "runs.csv")
+    assert len(list(markers.glob("*.run"))) == len(runs)  # each run executed once over both
