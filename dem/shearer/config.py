@@ -363,7 +363,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "zones": dict(conveyor_height=0.15, n_sections=6),
         "metrics": dict(steady_window_start=2.0, steady_window_end=4.0),
         "coal": dict(radius=0.008),
-        "run": dict(duration=4.0, sample_interval=0.02),
+        # dt = 0.3 x the bonds' Gershgorin period: 62 % of the smoke wall's measured stable
+        # limit (0.48), no detectable change of the loading rate over 5 seeds per mode, 1.4x
+        # cheaper (benchmarks/bond_step.py, docs/performance.md); lab and paper keep 0.2
+        "run": dict(duration=4.0, sample_interval=0.02, dt_fraction=0.3),
     },
     # the seed's 1:2 test bench: Dy 0.42 m, width 0.45 m, hub 0.15–0.24 m, 45 rpm, 1 m/min
     "lab": {
