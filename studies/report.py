@@ -307,6 +307,12 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
     if isinstance(val, pd.DataFrame) and len(val):
         lines += ["Leave-one-design-out validation of the final model:", "",
                   markdown_table(val.reset_index())]
+    scales = getattr(model, "interval_scale_", None) if model is not None else None
+    if isinstance(scales, dict) and scales:
+        lines += ["Interval calibration (the model's standard deviations above are of the GP; its "
+                  "predictions multiply the latent standard deviation by the factor that makes the "
+                  "held-out designs' means consistent, `docs/surrogate.md`): "
+                  + ", ".join(f"{k} ×{v:.2f}" for k, v in scales.items()) + ".", ""]
     lines += ["![slices](plots/slice_" + next(iter(cfg.design.continuous)) + ".png)", ""]
     for x in list(cfg.design.continuous)[1:]:
         lines += [f"![slice {x}](plots/slice_{x}.png)", ""]

@@ -17,7 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from . import data as _data
 from .kernels import TREATMENTS, build_kernel, matern_components
-from .validation import leave_group_out, q2, validation_table
+from .validation import consistency_scale, leave_group_out, q2, student_t_scale, validation_table
 
 SINGLE_THREAD_BELOW = 1500
 """Below this many training rows BLAS runs single-threaded: on the small matrices of a DEM
@@ -27,6 +27,9 @@ study, thread start-up costs ~10x the work (measured 32x32 solves: 35 µs vs 310
 def _blas_limit(n: int):
     return threadpool_limits(1, user_api="blas") if n < SINGLE_THREAD_BELOW else contextlib.nullcontext()
 
+
+INTERVAL_CALIBRATIONS = ("t", "cv", "none")
+"""Interval calibrations of :class:`GPSurrogate` (the first is the default)."""
 
 DEFAULT_TREATMENT = "exchangeable"
 """Default categorical treatment, chosen by cross-validation (see the package docstring)."""
@@ -61,6 +64,14 @@ class GPSurrogate(BaseEstimator):
         Inputs outside their bounds (in training or prediction data).
     cv : {"design", "row"}
         Validation blocks: leave one design (all its replicates) out, or one row.
+    interval_calibration : {"t", "cv", "none"}
+        The fitted hyper-parameters are point estimates; with the few designs of a DEM study
+        the plain GP interval is over-confident (measured in ``docs/surrogate.md``). ``"t"``
+        (default): the latent standard deviation is multiplied by t(ν)/z at 95 %, ν = designs
+        − fitted hyper-parameters (:func:`surrogate.validation.student_t_scale`). ``"cv"``:
+        by the factor (>= 1) that makes the held-out design means of a 5-fold refit
+        consistent (:func:`surrogate.validation.consistency_scale`; 6 fits instead of 1, more
+        conservative with few designs). ``"none"``: the plain GP interval.
 
     Fitted attributes
     -----------------
@@ -69,6 +80,9 @@ class GPSurrogate(BaseEstimator):
         run (output units), the prior standard deviation of the latent function, the latent
         correlation between levels of the categorical input (box centre) and the log marginal
         likelihood.
+    interval_scale_
+        Per output: the factor applied to the latent standard deviation (1 with
+        ``interval_calibration="none"``).
     bounds_, categories_, outputs_
         The resolved configuration.
     validation_ (also ``validation``), loo_
@@ -91,6 +105,7 @@ class GPSurrogate(BaseEstimator):
         missing: str = "error",
         out_of_bounds: str = "warn",
         cv: str = "design",
+        interval_calibration: str = INTERVAL_CALIBRATIONS[0],
     ):
         self.inputs = inputs
         self.categorical = categorical
@@ -103,6 +118,7 @@ class GPSurrogate(BaseEstimator):
         self.missing = missing
         self.out_of_bounds = out_of_bounds
         self.cv = cv
+        self.interval_calibration = interval_calibration
 
     # ------------------------------------------------------------------ parameters
     def _check_params(self) -> None:
@@ -115,6 +131,7 @@ class GPSurrogate(BaseEstimator):
         choice("missing", ("error", "drop"))
         choice("out_of_bounds", ("warn", "error", "ignore"))
         choice("cv", ("design", "row"))
+        choice("interval_calibration", INTERVAL_CALIBRATIONS)
         if not isinstance(self.n_restarts, (int, np.integer)) or self.n_restarts < 0:
             raise ValueError(f"n_restarts must be an integer >= 0, got {self.n_restarts!r}")
         if self.seed is not None and not isinstance(self.seed, (int, np.integer)):
@@ -187,6 +204,7 @@ class GPSurrogate(BaseEstimator):
         self.kernels_, self.noise_std_, self.signal_std_ = {}, {}, {}
         self.y_mean_, self.y_scale_, self.log_marginal_likelihood_ = {}, {}, {}
         self.mode_correlation_, self.train_index_, self.fit_warnings_ = {}, {}, {}
+        self.interval_scale_ = {}
         loo_parts = []
         for i, out in enumerate(self.outputs_):
             y_all = _data.numeric_column(df, out, "output", allow_nan=True)
@@ -261,6 +279,12 @@ class GPSurrogate(BaseEstimator):
             self.mode_correlation_[out] = self._mode_correlation(k.k1)
             # (m, v): closed-form leave-one-design-out mean and predictive variance
             noise_n = float(k.k2.noise_level)
+            if self.interval_calibration == "t":
+                self.interval_scale_[out] = student_t_scale(n_designs, len(gpr.kernel_.theta))
+            elif self.interval_calibration == "cv":
+                self.interval_scale_[out] = self._cv_scale(sub, out, designs)
+            else:
+                self.interval_scale_[out] = 1.0
             part = sub[design_cols].copy()
             part.insert(0, "output", out)
             part["design"] = designs
@@ -281,6 +305,38 @@ class GPSurrogate(BaseEstimator):
 
         self.versions_ = library_versions()
         return self
+
+    CV_FOLDS = 5
+
+    def _cv_scale(self, sub: pd.DataFrame, out: str, designs: np.ndarray) -> float:
+        """``interval_calibration="cv"``: refit on all but a fold of designs, predict its design
+        means, and return the :func:`consistency_scale` of those residuals."""
+        ids = np.unique(designs)
+        np.random.default_rng(0 if self.seed is None else int(self.seed)).shuffle(ids)
+        folds = np.array_split(ids, min(self.CV_FOLDS, ids.size))
+        params = {**self.get_params(), "outputs": [out], "interval_calibration": "none",
+                  "out_of_bounds": "ignore", "inputs": dict(self.bounds_),
+                  "categorical": {k: list(v) for k, v in self.categories_.items()}}
+        residual, latent, noise = [], [], []
+        for fold in folds:
+            test = np.isin(designs, fold)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    part = GPSurrogate(**params).fit(sub.loc[~test])
+                except ValueError:  # too few rows or a constant output without this fold
+                    continue
+            held = sub.loc[test].assign(_design=designs[test])
+            first = held.groupby("_design", sort=False).head(1)
+            p = part.predict(first)
+            g = held.groupby("_design", sort=False)[out]
+            n = g.size().loc[first["_design"]].to_numpy()
+            residual.append(g.mean().loc[first["_design"]].to_numpy() - p[f"{out}_mean"].to_numpy())
+            latent.append(p[f"{out}_std"].to_numpy() ** 2)
+            noise.append(np.full(n.size, part.noise_std_[out] ** 2) / n)
+        if not residual:
+            return 1.0
+        return consistency_scale(np.concatenate(residual), np.concatenate(latent), np.concatenate(noise))
 
     def _centre_point(self) -> np.ndarray:
         """Design row at the box centre (first level of each categorical)."""
@@ -320,6 +376,7 @@ class GPSurrogate(BaseEstimator):
             V = solve_triangular(gpr.L_, Ks.T, lower=True, check_finite=False)
             var = np.maximum(k.k1.diag(X) - np.einsum("ij,ij->j", V, V), 0.0)
         scale = self.y_scale_[out]
+        var = var * self.interval_scale_[out] ** 2
         pred_var = var + k.k2.noise_level
         return mean * scale + self.y_mean_[out], np.sqrt(var) * scale, np.sqrt(pred_var) * scale
 
@@ -398,6 +455,7 @@ class GPSurrogate(BaseEstimator):
                 ls = comps[0][1][: len(ranges)] * ranges
                 row.update({f"ls[{n}]": float(val) for n, val in zip(self.bounds_, ls)})
             row.update({"q2_loo": v["q2"], "rmse_loo": v["rmse"], "coverage_95": v["coverage_95"]})
+            row["interval_scale"] = self.interval_scale_[out]
             row["log_marginal_likelihood"] = self.log_marginal_likelihood_[out]
             rows.append(row)
         return pd.DataFrame(rows).set_index("output")

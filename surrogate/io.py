@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 FORMAT = "drumopt.surrogate"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 MODEL_FILE = "model.npz"
 JSON_ENTRY = "model.json"
 LEGACY_FILE = "model.pkl"
@@ -345,7 +345,7 @@ def _frame_from_arrays(spec: Any, prefix: str, arrays, where: str) -> pd.DataFra
 
 
 _FITTED_SCALARS = ("y_mean_", "y_scale_", "noise_std_", "signal_std_", "log_marginal_likelihood_",
-                   "mode_correlation_", "fit_warnings_")
+                   "mode_correlation_", "fit_warnings_", "interval_scale_")
 
 
 def _payload(model) -> tuple[dict, dict[str, np.ndarray]]:
@@ -456,6 +456,11 @@ def _rebuild(doc: dict, arrays: dict[str, np.ndarray], where: str):
     params = _dec(doc.get("params"), where)
     if not isinstance(params, dict):
         raise SurrogateFileError(f"{where}: params must be a table")
+    fitted = dict(doc.get("fitted") or {})
+    if doc.get("format_version") == 2:
+        # saved before interval calibration (0.4.x): load it as it predicted, uncalibrated
+        params.setdefault("interval_calibration", "none")
+        fitted.setdefault("interval_scale_", _enc({out: 1.0 for out in doc.get("outputs") or []}))
     try:
         model = GPSurrogate(**params)
         model._check_params()
@@ -466,7 +471,6 @@ def _rebuild(doc: dict, arrays: dict[str, np.ndarray], where: str):
     model.outputs_ = list(doc.get("outputs") or [])
     if not isinstance(model.bounds_, dict) or not isinstance(model.categories_, dict) or not model.outputs_:
         raise SurrogateFileError(f"{where}: bounds, categories and outputs are required")
-    fitted = doc.get("fitted") or {}
     for name in _FITTED_SCALARS:
         value = _dec(fitted.get(name), where)
         if not isinstance(value, dict) or set(value) != set(model.outputs_):

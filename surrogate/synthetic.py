@@ -55,6 +55,24 @@ def drum_like(u: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray]:
     return rate, vel
 
 
+def drum_choking(u: np.ndarray, mode: str) -> np.ndarray:
+    """A notional loading rate [%] with a choking ridge (not DEM-derived; a function the
+    surrogate's defaults were not chosen on).
+
+    The vanes' conveying capacity grows with the free passage (1 − Dg²/Dy²) and with tan α;
+    the rate follows the capacity until the passage is full, then flattens (a soft minimum
+    with a kink-like bend), and falls off a little at large barrel ratios. Pushing loads 8
+    points less and bends earlier.
+    """
+    br = 0.3 + 0.65 * u[:, 0]
+    alpha = np.radians(8.0 + 22.0 * u[:, 1])
+    capacity = (1.0 - br ** 2) * np.tan(alpha) / ((1.0 - 0.6 ** 2) * np.tan(np.radians(19.0)))
+    full = 1.0 if mode == "ejection" else 0.8
+    k = 10.0
+    soft_min = -np.log(np.exp(-k * capacity) + np.exp(-k * full)) / k
+    return 25.0 + 40.0 * soft_min - 15.0 * (br - 0.6) ** 2 - (0.0 if mode == "ejection" else 8.0)
+
+
 def design(n: int, d: int, seed: int, method: str = "lhs") -> np.ndarray:
     """``n`` points in the unit box of dimension ``d`` (``"lhs"`` or ``"sobol"``)."""
     if method == "sobol":

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 from scipy.linalg import cho_solve
+from scipy.optimize import brentq
 
 Z95 = 1.959963984540054
 """Two-sided 95 % standard-normal quantile."""
@@ -38,6 +40,47 @@ def leave_group_out(L: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[n
         mean[idx] = y[idx] - inv @ alpha[idx]
         var[idx] = np.diag(inv)
     return mean, np.maximum(var, 1e-300)
+
+
+MAX_INTERVAL_SCALE = 10.0
+"""Largest factor an interval calibration applies to the latent standard deviation."""
+
+
+def student_t_scale(n_designs: int, n_hyper: int, level: float = 0.95) -> float:
+    """``t(ν) / z`` at the two-sided ``level``, ν = max(n_designs − n_hyper, 1): the factor on
+    the latent standard deviation that turns the Gaussian interval into a Student-t one.
+
+    A GP whose signal variance (and other hyper-parameters) is estimated from ``n_designs``
+    distinct inputs predicts with a t distribution, not a normal one, when that estimate's
+    uncertainty is kept (kriging with an estimated process variance; e.g. Santner, Williams &
+    Notz, *The Design and Analysis of Computer Experiments*). The ν used here also spends one
+    degree of freedom per fitted hyper-parameter.
+    """
+    q = 0.5 + level / 2
+    return float(stats.t.ppf(q, max(n_designs - n_hyper, 1)) / stats.norm.ppf(q))
+
+
+def consistency_scale(residual: np.ndarray, latent_var: np.ndarray, noise_var: np.ndarray) -> float:
+    """Factor ``c >= 1`` on the latent standard deviation that makes held-out residuals consistent.
+
+    ``residual`` are held-out designs' mean observations minus their predictions, ``latent_var``
+    the predictions' latent variance and ``noise_var`` the noise variance of the mean of the
+    design's replicates. ``c`` solves ``mean(r² / (c² a + b)) = 1`` (standardised residuals
+    of unit variance); 1 if they already have at most unit variance (intervals are never
+    narrowed), at most :data:`MAX_INTERVAL_SCALE`.
+    """
+    r2 = np.asarray(residual, float) ** 2
+    a = np.asarray(latent_var, float)
+    b = np.asarray(noise_var, float)
+
+    def excess(c: float) -> float:
+        return float(np.mean(r2 / (c * c * a + b + 1e-300))) - 1.0
+
+    if excess(1.0) <= 0.0:
+        return 1.0
+    if excess(MAX_INTERVAL_SCALE) >= 0.0:
+        return MAX_INTERVAL_SCALE
+    return float(brentq(excess, 1.0, MAX_INTERVAL_SCALE, xtol=1e-6))
 
 
 def q2(y: np.ndarray, pred: np.ndarray) -> float:

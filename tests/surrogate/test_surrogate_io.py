@@ -70,7 +70,7 @@ def test_directory_layout_and_metadata(fitted, tmp_path):
     names = {p.name for p in (tmp_path / "m").iterdir()}
     assert names == {"model.npz", "meta.json", "training.csv", "validation.csv", "summary.csv"}
     meta = json.loads((tmp_path / "m" / "meta.json").read_text())
-    assert meta["format"] == "drumopt.surrogate" and meta["format_version"] == 2
+    assert meta["format"] == "drumopt.surrogate" and meta["format_version"] == sio.FORMAT_VERSION == 3
     assert set(meta["versions"]) >= {"python", "numpy", "scipy", "scikit-learn", "pandas", "drumopt"}
     assert meta["config"]["inputs"] == {"barrel_ratio": [0.3, 0.95], "helical_angle": [8.0, 30.0]}
     assert meta["config"]["categorical"] == {"loading_mode": ["ejection", "pushing"]}
