@@ -309,9 +309,10 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                   markdown_table(val.reset_index())]
     scales = getattr(model, "interval_scale_", None) if model is not None else None
     if isinstance(scales, dict) and scales:
-        lines += ["Interval calibration (the model's standard deviations above are of the GP; its "
-                  "predictions multiply the latent standard deviation by the factor that makes the "
-                  "held-out designs' means consistent, `docs/surrogate.md`): "
+        lines += ["Interval calibration (the table above is of the fitted GP itself; its "
+                  "predictions multiply the latent standard deviation by the factor of "
+                  f"`interval_calibration = {getattr(model, 'interval_calibration', '?')!r}`, "
+                  "`docs/surrogate.md`): "
                   + ", ".join(f"{k} ×{v:.2f}" for k, v in scales.items()) + ".", ""]
     lines += ["![slices](plots/slice_" + next(iter(cfg.design.continuous)) + ".png)", ""]
     for x in list(cfg.design.continuous)[1:]:
