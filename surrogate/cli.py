@@ -70,6 +70,7 @@ def _fit(args: argparse.Namespace) -> int:
         outputs=[o.strip() for o in args.outputs.split(",") if o.strip()],
         seed=args.seed,
         treatment=args.treatment,
+        interval_calibration=args.interval_calibration,
         n_restarts=args.restarts,
         missing="drop" if args.drop_missing else "error",
         out_of_bounds=args.out_of_bounds,
@@ -173,7 +174,7 @@ def _show(args: argparse.Namespace) -> int:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``drumopt surrogate`` with ``fit``, ``query`` and ``show``."""
-    from .gp import DEFAULT_TREATMENT
+    from .gp import DEFAULT_TREATMENT, INTERVAL_CALIBRATIONS
     from .kernels import TREATMENTS
 
     parser = subparsers.add_parser("surrogate", help="fit, query and inspect GP surrogates",
@@ -195,6 +196,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     fit.add_argument("--restarts", type=int, default=5, help="restarts of the hyper-parameter search")
     fit.add_argument("--treatment", choices=TREATMENTS, default=DEFAULT_TREATMENT,
                      help=f"kernel treatment of categorical inputs (default {DEFAULT_TREATMENT})")
+    fit.add_argument("--interval-calibration", choices=INTERVAL_CALIBRATIONS, default=INTERVAL_CALIBRATIONS[0],
+                     help="widening of the interval of the mean for few designs: t (Student-t, default), "
+                          "cv (5-fold refit), none (docs/surrogate.md)")
     fit.add_argument("--drop-missing", action="store_true",
                      help="drop rows with a missing output value (for that output) instead of failing")
     fit.add_argument("--out-of-bounds", choices=["warn", "error", "ignore"], default="warn",

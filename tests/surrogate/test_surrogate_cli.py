@@ -43,6 +43,18 @@ def test_fit_with_explicit_specs(saved, tmp_path, capsys):
     m = load(tmp_path / "m")
     assert m.outputs_ == ["loading_rate"] and m.treatment == "onehot"
     assert m.bounds_["helical_angle"][0] > 8.0  # from the data's range
+    assert m.interval_calibration == "t" and m.interval_scale_["loading_rate"] > 1.0
+
+
+def test_fit_interval_calibration_flag(saved, tmp_path, capsys):
+    assert run(["surrogate", "fit", str(saved / "runs.csv"), "--out", str(tmp_path / "m"),
+                "--restarts", "0", "--interval-calibration", "none"]) == 0
+    m = load(tmp_path / "m")
+    assert m.interval_calibration == "none" and set(m.interval_scale_.values()) == {1.0}
+    with pytest.raises(SystemExit):
+        run(["surrogate", "fit", str(saved / "runs.csv"), "--out", str(tmp_path / "n"),
+             "--interval-calibration", "loo"])
+    assert "invalid choice: 'loo'" in capsys.readouterr().err
 
 
 def test_query_flags_from_model(saved, capsys):
