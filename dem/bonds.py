@@ -1,4 +1,4 @@
-"""Parallel bonds (Potyondy & Cundall 2004; EDEM's bonded-particle model), DESIGN §3.3.
+"""Parallel bonds (Potyondy & Cundall 2004; EDEM's bonded-particle model), docs/design.md §3.3.
 
 A bond glues two particles with a cylinder of radius R_B = λ·min(R1, R2) at their contact
 point: area A = πR_B², I = πR_B⁴/4, J = 2I. Its normal force, shear force, twisting and

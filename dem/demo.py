@@ -3,7 +3,7 @@
 A closed cylindrical shell (triangle mesh, the drum's vane diameter 0.9 m, axis along y
 as in the shearer scenario) turns at 45 rpm; coal spheres of 15 mm radius start on a
 jittered lattice inside it and tumble. The contact stiffness is reduced to
-E = 5e7 Pa — the documented DEM speed knob of DESIGN §3.1 — and reported.
+E = 5e7 Pa — the documented DEM speed knob of docs/design.md §3.1 — and reported.
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 A :class:`Material` holds bulk elastic properties; an :class:`Interaction` holds the
 pair coefficients of two materials. ``coal`` and ``steel`` and their pairs come from the
-seed's calibration (DESIGN §3.1, Table 1).
+seed's calibration (docs/design.md §3.1, Table 1).
 """
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ DEFAULT_INTERACTIONS = {
 
 
 def effective_moduli(a: Material, b: Material) -> tuple[float, float]:
-    """Return (E*, G*) in Pa for a pair (DESIGN §3.2)."""
+    """Return (E*, G*) in Pa for a pair (docs/design.md §3.2)."""
     inv_e = (1.0 - a.poisson_ratio**2) / a.youngs_modulus + (1.0 - b.poisson_ratio**2) / b.youngs_modulus
     inv_g = (
         2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio) / a.youngs_modulus

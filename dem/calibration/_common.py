@@ -34,7 +34,7 @@ def coal(youngs_modulus: float | None) -> Material:
 
 def table1(sim, youngs_modulus: float | None = None, coal_steel: Interaction | None = None,
            coal_coal: Interaction | None = None) -> None:
-    """Give ``sim`` the Table 1 materials and pairs (DESIGN §3.1), with overrides."""
+    """Give ``sim`` the Table 1 materials and pairs (docs/design.md §3.1), with overrides."""
     sim.add_material(coal(youngs_modulus))
     sim.set_interaction("coal", "steel", coal_steel or COAL_STEEL)
     sim.set_interaction("coal", "coal", coal_coal or COAL_COAL)

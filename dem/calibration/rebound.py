@@ -1,5 +1,5 @@
 """Drop test: first rebound height of a coal lump on a steel plate against the coal–steel
-restitution (the seed's calibration of e, DESIGN §3.1).
+restitution (the seed's calibration of e, docs/design.md §3.1).
 
 A clump (default the pyramid coal lump, volume-equivalent radius 15 mm) is released at rest
 with its lowest point ``drop_height`` (350 mm) above a steel plane, for each coal–steel
@@ -42,7 +42,7 @@ DEFAULT_RESTITUTIONS = tuple(round(0.1 * k, 1) for k in range(1, 10))  # 0.1 …
 
 def realised_restitution(e_in: float) -> float:
     """Restitution that the damped Hertz law with the no-attraction clamp realises for input
-    ``e_in`` (DESIGN §3.2; docs/restitution.md): the 1-DOF ODE m δ'' = −max(0, k δ^1.5 +
+    ``e_in`` (docs/design.md §3.2; docs/restitution.md): the 1-DOF ODE m δ'' = −max(0, k δ^1.5 +
     c δ^¼ δ') solved to separation (scipy DOP853). Self-similar, so in units E* = R* = m* = v = 1."""
     from scipy.integrate import solve_ivp
 

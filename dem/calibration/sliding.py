@@ -18,7 +18,7 @@ mode is read from the velocity of the contact points, v_c = V + ω × (p − X) 
 point of each member touching the plane): rolling/tipping when the contact points are
 nearly at rest (|v_c| < 0.2 |V|) while the centre moves, sliding otherwise.
 
-What the model predicts (DESIGN §3.2): a ball is held by the rolling torque of EPSD2, capped
+What the model predicts (docs/design.md §3.2): a ball is held by the rolling torque of EPSD2, capped
 at μr R* Fn with R* = R at a wall; with the friction force F = m g sin θ needed to keep it
 from sliding, the torque balance F R ≤ μr R m g cos θ gives tan θ_c = μr: 2.86° for μr = 0.05.
 A multi-sphere particle cannot roll on several contacts at once; it slides when tan θ = μs

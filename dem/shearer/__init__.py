@@ -1,4 +1,4 @@
-"""The shearer drum scenario (DESIGN §4): config, drum geometry, the assembled scene.
+"""The shearer drum scenario (docs/design.md §4): config, drum geometry, the assembled scene.
 
 >>> from dem.shearer import resolve, build_scene, write_scene
 >>> scene = build_scene(resolve("smoke", ["drum.barrel_ratio=0.6"], loading_mode="pushing"))

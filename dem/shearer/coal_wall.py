@@ -1,4 +1,4 @@
-"""The bonded coal wall (DESIGN §3.3, §4): a dense random packing, settled, cached, bonded.
+"""The bonded coal wall (docs/design.md §3.3, §4): a dense random packing, settled, cached, bonded.
 
 1. **Packing** (:func:`packing`): spheres with radii uniform in r(1 ± spread) are dropped from
    a jittered loose lattice into the wall's box (floor and four side planes) and settled

@@ -8,7 +8,7 @@ Units: SI (m, s, kg, deg for angles) except where the key says otherwise, follow
 practice: ``drum.rpm`` (rev/min) and ``haulage_speed`` (m/min). Derived SI values are
 properties (:attr:`DrumConfig.omega` rad/s, :attr:`ShearerConfig.haulage_velocity` m/s).
 
-Coordinates (DESIGN §3): x = haulage direction along the face (+x), y = drum axis pointing
+Coordinates (docs/design.md §3): x = haulage direction along the face (+x), y = drum axis pointing
 into the coal (face at y = 0, end plate at y = B), z up, floor at z = 0, conveyor on the
 −y side. At t = 0 the drum axis passes through x = 0.
 
@@ -181,7 +181,7 @@ class MeshConfig:
 
 @dataclass(frozen=True)
 class ZonesConfig:
-    """Zones for the loading metrics (DESIGN §4)."""
+    """Zones for the loading metrics (docs/design.md §4)."""
 
     conveyor_height: float = 0.45  # top of the conveyor zone above the floor, m
     n_sections: int = 6  # web-depth sections of the wall (paper: 6 × 150 mm)
@@ -199,7 +199,7 @@ class MetricsConfig:
 
 @dataclass(frozen=True)
 class CoalConfig:
-    """Coal particles (DESIGN §3.1): material, size and the named coal whose contact coefficients
+    """Coal particles (docs/design.md §3.1): material, size and the named coal whose contact coefficients
     and rolling law they take (``model``, :mod:`dem.coals`; default ``coal-calibrated``, the
     coal whose heap `drumopt calibrate fit` matched to the source study's 37.8°). The named
     coal's particle shape must be ``shape``.
@@ -219,7 +219,7 @@ class CoalConfig:
 
 @dataclass(frozen=True)
 class BondsConfig:
-    """Parallel bonds of the coal wall (DESIGN §3.3; dem.bonds).
+    """Parallel bonds of the coal wall (docs/design.md §3.3; dem.bonds).
 
     Stiffness per unit area kn = Ē/(R1 + R2) with the bond modulus Ē = modulus_ratio × E
     (E = coal.youngs_modulus), ks = kn/(2(1 + ν)). With Ē = E (the default, PFC's convention)
@@ -387,7 +387,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "coal": dict(radius=0.010),
         "run": dict(duration=6.0),
     },
-    # full scale (DESIGN §4): the dataclass defaults
+    # full scale (docs/design.md §4): the dataclass defaults
     "paper": {},
 }
 

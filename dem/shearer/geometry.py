@@ -1,6 +1,6 @@
 """Shearer geometry: the loading-mode convention, the parametric drum mesh, the static parts.
 
-Coordinates (DESIGN §3): x = haulage (+x), y = drum axis pointing into the coal (face at
+Coordinates (docs/design.md §3): x = haulage (+x), y = drum axis pointing into the coal (face at
 y = 0, end plate at y = B), z up, floor z = 0, conveyor on the −y side. Units: m, rad/s.
 
 Loading mode — the one place it is defined

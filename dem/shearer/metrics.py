@@ -1,4 +1,4 @@
-"""Loading metrics of the shearer scenario (DESIGN §4) as pure numpy functions.
+"""Loading metrics of the shearer scenario (docs/design.md §4) as pure numpy functions.
 
 Every function takes plain arrays (positions (n, 3) m, velocities (n, 3) m/s, masses (n,)
 kg, times (k,) s) and a resolved :class:`~dem.shearer.config.ShearerConfig` where geometry
@@ -20,12 +20,12 @@ Zones (:class:`Zones`, :func:`classify`; all bounds inclusive unless stated, any
 
 The first three are disjoint in y, so the order of the tests does not matter.
 
-Excavated particles (DESIGN §3.3, :func:`excavated`): lost all their bonds (having had at
+Excavated particles (docs/design.md §3.3, :func:`excavated`): lost all their bonds (having had at
 least one at creation) or moved more than one diameter from where they were created.
 Mass-based figures use ``masses``; passing ``masses=None`` counts particles instead (the
 seed's definition; equal to the mass figure for a monodisperse wall).
 
-The loading rate (DESIGN §4) counts the **cut** coal — origin inside the envelope the cutting
+The loading rate (docs/design.md §4) counts the **cut** coal — origin inside the envelope the cutting
 circle has swept (:func:`in_swept_envelope`), plus crushed fines — by its **fate** once it
 leaves the drum's reach (:func:`update_fates`: conveyor, gap, drum track, other, crushed),
 over a steady window, with a batch-means interval and a trend test
@@ -136,7 +136,7 @@ def classify(zones: Zones, positions: np.ndarray, t: float) -> np.ndarray:
 
 def excavated(origin_positions: np.ndarray, positions: np.ndarray, radii: np.ndarray | float,
               n_bonds_intact: np.ndarray, n_bonds_initial: np.ndarray) -> np.ndarray:
-    """Bool mask (DESIGN §3.3): lost all bonds (had ≥ 1 at creation, none intact now) or
+    """Bool mask (docs/design.md §3.3): lost all bonds (had ≥ 1 at creation, none intact now) or
     moved more than one diameter (2·radius, m) from its creation position (m)."""
     o = np.asarray(origin_positions, dtype=np.float64).reshape(-1, 3)
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)

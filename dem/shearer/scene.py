@@ -2,7 +2,7 @@
 coal-wall box, the metric regions; writing it (STL per part, three-view PNG, JSON) and
 adding it to a :class:`dem.Simulation`.
 
-Motion (DESIGN §4): the drum turns at ``drum.rpm`` about its axis (sense from
+Motion (docs/design.md §4): the drum turns at ``drum.rpm`` about its axis (sense from
 :func:`dem.shearer.geometry.rotation_sign`) and hauls at ``haulage_speed`` along +x; the
 ranging arm carries it, so it hauls too (no rotation) unless ``ranging_arm.hauls`` is
 false; conveyor and floor are static. The coal wall is a region here (its bounds): the

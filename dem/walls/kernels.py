@@ -1,6 +1,6 @@
 """Numba kernels for walls: prescribed rigid motion and closest points on wall primitives.
 
-Every wall belongs to a *body* with prescribed motion (DESIGN §3.4): its reference centre
+Every wall belongs to a *body* with prescribed motion (docs/design.md §3.4): its reference centre
 ``c0`` moves with the translation velocity ``v`` (c(t) = c0 + v t) and the body rotates
 with constant angular velocity ``ω`` about an axis through c(t). A point X0 of the body's
 reference configuration is at c(t) + R(t)(X0 − c0), R(t) = exp([ω]× t). Contacts are

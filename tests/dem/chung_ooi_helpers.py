@@ -256,7 +256,7 @@ class Body:
 
 def reference_impact(a: Body, b: Body, e_star: float, g_star: float, restitution: float, friction: float,
                      v_n: float, u0: float, steps: int = 4000):
-    """Planar impact of sphere ``a`` on body ``b`` under the DESIGN §3.2 law, solved on its own.
+    """Planar impact of sphere ``a`` on body ``b`` under the docs/design.md §3.2 law, solved on its own.
 
     A two-degree-of-freedom model of the contact, independent of the engine's code: the
     normal overlap δ (reduced mass m*) and the tangential slip u of the contact point, with

@@ -1,4 +1,4 @@
-"""Parallel bonds (DESIGN §3.3) against closed-form solutions.
+"""Parallel bonds (docs/design.md §3.3) against closed-form solutions.
 
 * axial oscillation of a bonded sphere: ω = √(kn A / m), to 0.5 %;
 * a cantilever of bonded spheres under its own weight (quasi-static, smooth load ramp):

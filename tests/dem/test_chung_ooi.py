@@ -15,7 +15,7 @@ References used:
   (the clamp makes it differ from the input at low e, see test 3).
 * Outside gross sliding the rebound depends on the tangential compliance, for which
   there is no closed form; there the engine is compared with ``reference_impact``, an
-  independent two-degree-of-freedom solution of the DESIGN §3.2 law (normal overlap +
+  independent two-degree-of-freedom solution of the docs/design.md §3.2 law (normal overlap +
   contact-point slip, Mindlin spring, damping, Coulomb cap) at a ~40× finer step, and
   with bounds that hold for any friction law (Coulomb: |J_t| ≤ μ J_n; angular momentum
   about the contact point) and the known trends.
@@ -109,7 +109,7 @@ def test2_wall_contacts_reports_the_contact(name):
 E_IN = [0.1, 0.3, 0.5, 0.7, 0.9, 1.0]
 ODE_ABS_TOL = 0.002  # DEM vs ODE at dt_fraction 0.05: the dashpot sees the half-step velocity, an
 #                      O(dt) error; measured ≤ 8e-4 at 0.05 (≤ 6e-3 at 0.2)
-ANCHOR_ABS_TOL = 0.01  # DESIGN §3.2 quotes the realised e to two digits
+ANCHOR_ABS_TOL = 0.01  # docs/design.md §3.2 quotes the realised e to two digits
 EXACT_ABS_TOL = 0.005  # "exact above e ≈ 0.9": the ODE gives 0.9020 for 0.9
 
 
@@ -139,7 +139,7 @@ def test3_restitution_out_vs_in(name, e_in):
 
 @pytest.mark.parametrize("e_in, expected", [(0.1, 0.25), (0.3, 0.40), (0.5, 0.55), (0.9, 0.90), (1.0, 1.0)])
 def test3_restitution_anchors(e_in, expected):
-    """The no-attraction effect as DESIGN §3.2 states it: above the input at low e, exact above 0.9."""
+    """The no-attraction effect as docs/design.md §3.2 states it: above the input at low e, exact above 0.9."""
     e_ode = _restitution_ode(e_in)
     for name in ("al_oxide", "cast_iron"):
         _, e_dem = _restitution_run(name, e_in)

@@ -1,4 +1,4 @@
-"""Rigid multi-sphere clumps (DESIGN §3.4): mass properties of sphere unions, torque-free
+"""Rigid multi-sphere clumps (docs/design.md §3.4): mass properties of sphere unions, torque-free
 rigid-body rotation (conservation, precession, the intermediate-axis flip), resting
 contact forces, free fall, no self-contact, mixed systems, bad inputs, VTK output."""
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Bad input gives a clear ValueError naming the field; unstable runs stop with a
 SimulationError that names the knobs (dt_fraction, Young's modulus) and leaves the state
-readable (DESIGN §3.5)."""
+readable (docs/design.md §3.5)."""
 from __future__ import annotations
 
 import math

@@ -2,7 +2,7 @@
 friction vs none, against the rigid-body results for a solid sphere (and a clump) rolling
 without slip on a plane.
 
-With a rolling torque of magnitude M = μr R Fn opposing the rolling (DESIGN §3.2, wall
+With a rolling torque of magnitude M = μr R Fn opposing the rolling (docs/design.md §3.2, wall
 R* = R), m a = F and I α = −R F − M with a = R α give a = −M R/(I + m R²) = −(5/7) μr g on
 the flat; on a slope θ (gravity tilted, plane fixed) a = (5/7) g (sin θ − μr cos θ) once
 tan θ > μr, and the sphere is held for tan θ < μr. Without resistance it keeps rolling.

@@ -13,7 +13,7 @@ from dem import COAL, COAL_COAL, COAL_STEEL, STEEL, Interaction, Material, Simul
 from dem.geometry.mesh import plane_mesh
 from dem.io.vtk import read_pvd, read_vtp
 
-# A reduced stiffness (DESIGN §3.1: a documented speed knob) for the many-particle cases:
+# A reduced stiffness (docs/design.md §3.1: a documented speed knob) for the many-particle cases:
 # dt ≈ 20× the coal value.
 SOFT = Material("soft", density=1280.0, youngs_modulus=1e7, poisson_ratio=0.28)
 
@@ -216,7 +216,7 @@ def test_write_vtk_writes_readable_frames(tmp_path):
 
 
 def test_default_materials_match_design_table():
-    """DESIGN §3.1, Table 1."""
+    """docs/design.md §3.1, Table 1."""
     assert (COAL.name, COAL.density, COAL.poisson_ratio, COAL.youngs_modulus) == ("coal", 1280.0, 0.28, 4.25e9)
     assert (STEEL.name, STEEL.density, STEEL.poisson_ratio, STEEL.youngs_modulus) == ("steel", 7850.0, 0.30, 206e9)
     cc = (COAL_COAL.restitution, COAL_COAL.sliding_friction, COAL_COAL.rolling_friction)

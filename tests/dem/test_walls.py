@@ -314,7 +314,7 @@ def test_sphere_resting_under_gravity_settles_to_the_hertz_overlap(wall):
     damped normal oscillation (period ≈ 0.7 ms, e = 0.5) has decayed by e^-18, so δ must
     match to rel. 1e-6. Mesh: sphere over a face, an edge and a vertex of a flat mesh.
     Cylinder: inside a horizontal cylinder (axis y, radius 0.1 m) at its bottom (wall R* = R
-    per DESIGN §3.2)."""
+    per docs/design.md §3.2)."""
     m = _mass()
     want = _hertz_static_overlap(m, R, COAL, STEEL)
     sim = Simulation()
