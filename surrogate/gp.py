@@ -277,14 +277,14 @@ class GPSurrogate(BaseEstimator):
             self.train_index_[out] = df.index[mask]
             self.signal_std_[out] = float(np.sqrt(k.k1.diag(self._centre_point()).mean()) * scale)
             self.mode_correlation_[out] = self._mode_correlation(k.k1)
-            # (m, v): closed-form leave-one-design-out mean and predictive variance
-            noise_n = float(k.k2.noise_level)
             if self.interval_calibration == "t":
                 self.interval_scale_[out] = student_t_scale(n_designs, len(gpr.kernel_.theta))
             elif self.interval_calibration == "cv":
                 self.interval_scale_[out] = self._cv_scale(sub, out, designs)
             else:
                 self.interval_scale_[out] = 1.0
+            # (m, v): closed-form leave-one-design-out mean and predictive variance
+            noise_n = float(k.k2.noise_level)
             part = sub[design_cols].copy()
             part.insert(0, "output", out)
             part["design"] = designs
