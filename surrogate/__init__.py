@@ -30,6 +30,6 @@ the default, ``exchangeable``, and the measured comparison behind it are in
 ``docs/surrogate.md`` ("The loading mode in the kernel").
 """
 from .gp import DEFAULT_TREATMENT, GPSurrogate
-from .io import load
+load = GPSurrogate.load
 
 __all__ = ["GPSurrogate", "load", "DEFAULT_TREATMENT"]

@@ -131,9 +131,9 @@ def query_parser(model, prog: str = "drumopt surrogate query DIR") -> argparse.A
 
 
 def _query(args: argparse.Namespace) -> int:
-    from .io import load
+    from .gp import GPSurrogate
 
-    model = load(args.model_dir)
+    model = GPSurrogate.load(args.model_dir)
     q = query_parser(model).parse_args(args.rest)
     missing = [n for n in model.bounds_ if getattr(q, n) is None]
     if missing:
@@ -161,9 +161,9 @@ def _query(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from .io import load
+    from .gp import GPSurrogate
 
-    model = load(args.model_dir)
+    model = GPSurrogate.load(args.model_dir)
     print(model._describe())
     with pd.option_context("display.width", 160, "display.max_columns", 30, "display.float_format", "{:.4g}".format):
         print(model.summary().to_string())

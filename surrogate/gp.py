@@ -16,7 +16,8 @@ from sklearn.utils.validation import check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from . import data as _data
-from .kernels import TREATMENTS, build_kernel, matern_components
+from . import io as _io
+from .kernels import TREATMENTS, build_kernel, design_width, matern_components
 from .validation import consistency_scale, leave_group_out, q2, student_t_scale, validation_table
 
 SINGLE_THREAD_BELOW = 1500
@@ -301,9 +302,7 @@ class GPSurrogate(BaseEstimator):
         self.training_data_ = df[keep + extra].copy()
         self.n_features_in_ = n_dims
         self.feature_names_in_ = np.array(design_cols, dtype=object)
-        from .io import library_versions
-
-        self.versions_ = library_versions()
+        self.versions_ = _io.library_versions()
         return self
 
     CV_FOLDS = 5
@@ -495,13 +494,106 @@ class GPSurrogate(BaseEstimator):
 
     def save(self, path) -> None:
         """Save to ``path``: a directory (``model.npz`` + readable extras) or a ``.npz`` file (no pickle)."""
-        from .io import save
-
-        save(self, path)
+        _io.save(self, path)
 
     @classmethod
     def load(cls, path) -> GPSurrogate:
-        """Load a model saved by :meth:`save`; runs no code from the file (old pickles are refused)."""
-        from .io import load
+        """Load a model saved by :meth:`save`; runs no code from the file (old pickles are refused).
 
-        return load(path)
+        Warns if the scikit-learn version differs from the one the model was fitted with."""
+        doc, arrays, target = _io.read(path)
+        try:
+            model = _rebuild(cls, doc, arrays, str(target))
+        except _io.SurrogateFileError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+            raise _io.SurrogateFileError(f"{target} is not a valid drumopt surrogate file "
+                                         f"({type(exc).__name__}: {exc})") from None
+        saved = model.versions_ if isinstance(model.versions_, dict) else {}
+        now = _io.library_versions()
+        if saved.get("scikit-learn") != now["scikit-learn"]:
+            warnings.warn(
+                f"{target} was fitted with scikit-learn {saved.get('scikit-learn')}, this is "
+                f"{now['scikit-learn']}; predictions may differ — refit if in doubt",
+                UserWarning,
+                stacklevel=2,
+            )
+        return model
+
+
+def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], where: str) -> GPSurrogate:
+    """The estimator from a saved document (:func:`surrogate.io.read`): each GP refitted with
+    ``optimizer=None`` on its saved kernel and data, so predictions are bit-identical."""
+    from sklearn.gaussian_process.kernels import Kernel
+
+    dec, bad = _io.decode, _io.SurrogateFileError
+    params = dec(doc.get("params"), where)
+    if not isinstance(params, dict):
+        raise bad(f"{where}: params must be a table")
+    fitted = dict(doc.get("fitted") or {})
+    if doc.get("format_version") == 2:
+        # saved before interval calibration (0.4.x): load it as it predicted, uncalibrated
+        params.setdefault("interval_calibration", "none")
+        fitted.setdefault("interval_scale_", _io.encode({out: 1.0 for out in doc.get("outputs") or []}))
+    try:
+        model = cls(**params)
+        model._check_params()
+    except (TypeError, ValueError) as exc:
+        raise bad(f"{where}: invalid parameters ({exc})") from None
+    model.bounds_ = dec(doc.get("bounds"), where)
+    model.categories_ = dec(doc.get("categories"), where)
+    model.outputs_ = list(doc.get("outputs") or [])
+    if not isinstance(model.bounds_, dict) or not isinstance(model.categories_, dict) or not model.outputs_:
+        raise bad(f"{where}: bounds, categories and outputs are required")
+    for name in _io.FITTED_SCALARS:
+        value = dec(fitted.get(name), where)
+        if not isinstance(value, dict) or set(value) != set(model.outputs_):
+            raise bad(f"{where}: fitted {name} must have one entry per output")
+        setattr(model, name, value)
+    gps = doc.get("gps") or {}
+    model.estimators_, model.kernels_, model.train_index_ = {}, {}, {}
+    width = design_width(len(model.bounds_), [len(v) for v in model.categories_.values()],
+                         model.treatment)
+    for out in model.outputs_:
+        g = gps.get(out)
+        if not isinstance(g, dict) or not isinstance(g.get("index"), int):
+            raise bad(f"{where}: no GP for output {out!r}")
+        i = g["index"]
+        X = _io.array_entry(arrays, f"gp{i}.X", where)
+        y = _io.array_entry(arrays, f"gp{i}.y", where)
+        if X.dtype != np.float64 or y.dtype != np.float64 or X.ndim != 2 or y.shape != (len(X),) \
+                or X.shape[1] != width or len(X) < 1:
+            raise bad(f"{where}: GP of {out!r}: training arrays of shape {X.shape}, "
+                      f"{y.shape} (expected (n, {width}) and (n,))")
+        kernel = dec(g.get("kernel"), where)
+        if not isinstance(kernel, Kernel) or not hasattr(kernel, "k1") or not hasattr(kernel, "k2"):
+            raise bad(f"{where}: GP of {out!r}: the kernel must be signal + noise")
+        alpha = dec(g.get("alpha"), where)
+        if not isinstance(alpha, float):
+            raise bad(f"{where}: GP of {out!r}: alpha must be a number")
+        gpr = GaussianProcessRegressor(kernel=kernel, alpha=alpha, normalize_y=False,
+                                       optimizer=None,
+                                       n_restarts_optimizer=int(g.get("n_restarts_optimizer", 0)),
+                                       random_state=dec(g.get("random_state"), where))
+        try:
+            with warnings.catch_warnings(), _blas_limit(len(X)):
+                warnings.simplefilter("ignore")
+                gpr.fit(X, y)
+        except (ValueError, np.linalg.LinAlgError, TypeError) as exc:
+            raise bad(f"{where}: GP of {out!r} cannot be rebuilt ({exc})") from None
+        # as fitted: the prior kernel and optimiser of the original (get_params() equal)
+        prior = dec(g.get("prior_kernel"), where) if g.get("prior_kernel") is not None else kernel
+        if not isinstance(prior, Kernel):
+            raise bad(f"{where}: GP of {out!r}: prior_kernel is not a kernel")
+        gpr.kernel, gpr.optimizer = prior, "fmin_l_bfgs_b"
+        gpr.log_marginal_likelihood_value_ = float(g.get("log_marginal_likelihood"))
+        model.estimators_[out] = gpr
+        model.kernels_[out] = gpr.kernel_
+        model.train_index_[out] = dec(g.get("train_index"), where)
+    frames = doc.get("frames") or {}
+    for name in ("training_data_", "loo_", "validation_"):
+        setattr(model, name, _io.frame_from_arrays(frames.get(name), name, arrays, where))
+    model.n_features_in_ = len(model.bounds_) + len(model.categories_)
+    model.feature_names_in_ = np.array(list(doc.get("feature_names") or []), dtype=object)
+    model.versions_ = dec(doc.get("versions"), where) or {}
+    return model

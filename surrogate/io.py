@@ -5,8 +5,9 @@ A saved surrogate is one ``.npz`` archive (numpy's zip of arrays, read with
 metadata, the estimator's parameters, every fitted scalar and each output's fitted kernel as
 a tree of *allow-listed* kernel classes and their hyper-parameters) and plain numeric or
 string arrays (each GP's training inputs and standardised targets, the validation tables).
-Loading rebuilds each scikit-learn ``GaussianProcessRegressor`` from its kernel and training
-data (``optimizer=None``: the same Cholesky factor and weights as after the fit, so
+Loading (:func:`read` here, the rebuild in :meth:`surrogate.GPSurrogate.load`, so this module
+never imports the estimator) rebuilds each scikit-learn ``GaussianProcessRegressor`` from its
+kernel and training data (``optimizer=None``: the same Cholesky factor and weights as after the fit, so
 predictions are bit-identical) and never imports or calls anything the file names: a file
 from elsewhere can at worst be refused as invalid.
 
@@ -25,7 +26,6 @@ import json
 import os
 import platform
 import tempfile
-import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -176,7 +176,7 @@ def _kernel_classes() -> dict[str, type]:
                                     Projected, CategoricalKernel)}
 
 
-def _enc(v: Any) -> Any:
+def encode(v: Any) -> Any:
     """Plain data -> JSON, with tagged kernels, arrays, tuples, indexes and non-str dict keys."""
     from sklearn.gaussian_process.kernels import Kernel
 
@@ -184,22 +184,22 @@ def _enc(v: Any) -> Any:
         name = type(v).__name__
         if _kernel_classes().get(name) is not type(v):
             raise TypeError(f"kernel class {type(v).__module__}.{name} cannot be saved")
-        return {"__kernel__": name, "params": {k: _enc(x) for k, x in v.get_params(deep=False).items()}}
+        return {"__kernel__": name, "params": {k: encode(x) for k, x in v.get_params(deep=False).items()}}
     if isinstance(v, np.ndarray):
         dtype = str(v.dtype)
         if dtype not in _ARRAY_DTYPES:
             raise TypeError(f"array of dtype {dtype} cannot be saved")
         return {"__array__": v.tolist(), "dtype": dtype, "shape": list(v.shape)}
     if isinstance(v, pd.Index):
-        return {"__index__": [_enc(x) for x in v.tolist()]}
+        return {"__index__": [encode(x) for x in v.tolist()]}
     if isinstance(v, tuple):
-        return {"__tuple__": [_enc(x) for x in v]}
+        return {"__tuple__": [encode(x) for x in v]}
     if isinstance(v, list):
-        return [_enc(x) for x in v]
+        return [encode(x) for x in v]
     if isinstance(v, dict):
         if all(isinstance(k, str) for k in v):
-            return {"__dict__": {k: _enc(x) for k, x in v.items()}}
-        return {"__items__": [[_enc(k), _enc(x)] for k, x in v.items()]}
+            return {"__dict__": {k: encode(x) for k, x in v.items()}}
+        return {"__items__": [[encode(k), encode(x)] for k, x in v.items()]}
     if isinstance(v, np.generic):
         return v.item()
     if v is None or isinstance(v, (bool, int, float, str)):
@@ -207,10 +207,10 @@ def _enc(v: Any) -> Any:
     raise TypeError(f"value of type {type(v).__name__} cannot be saved")
 
 
-def _dec(v: Any, where: str) -> Any:
+def decode(v: Any, where: str) -> Any:
     """Inverse of :func:`_enc`; builds only allow-listed kernels, plain data otherwise."""
     if isinstance(v, list):
-        return [_dec(x, where) for x in v]
+        return [decode(x, where) for x in v]
     if not isinstance(v, dict):
         if v is None or isinstance(v, (bool, int, float, str)):
             return v
@@ -224,7 +224,7 @@ def _dec(v: Any, where: str) -> Any:
         raw = v.get("params", {})
         if not isinstance(raw, dict):
             raise SurrogateFileError(f"{where}: kernel {name} parameters must be a table")
-        params = {str(k): _dec(x, where) for k, x in raw.items()}
+        params = {str(k): decode(x, where) for k, x in raw.items()}
         try:
             return classes[name](**params)
         except TypeError as exc:
@@ -238,13 +238,13 @@ def _dec(v: Any, where: str) -> Any:
         except (TypeError, ValueError) as exc:
             raise SurrogateFileError(f"{where}: bad array ({exc})") from None
     if "__index__" in v:
-        return pd.Index(_dec(v["__index__"], where))
+        return pd.Index(decode(v["__index__"], where))
     if "__tuple__" in v:
-        return tuple(_dec(v["__tuple__"], where))
+        return tuple(decode(v["__tuple__"], where))
     if "__dict__" in v:
-        return {str(k): _dec(x, where) for k, x in v["__dict__"].items()}
+        return {str(k): decode(x, where) for k, x in v["__dict__"].items()}
     if "__items__" in v:
-        return {_hashable(_dec(k, where), where): _dec(x, where) for k, x in v["__items__"]}
+        return {_hashable(decode(k, where), where): decode(x, where) for k, x in v["__items__"]}
     raise SurrogateFileError(f"{where}: untagged table {sorted(v)[:5]}")
 
 
@@ -283,19 +283,19 @@ def _frame_to_arrays(df: pd.DataFrame, prefix: str, arrays: dict[str, np.ndarray
     spec: dict[str, Any] = {"columns": [], "index": []}
     for i, name in enumerate(df.columns):
         dtype = _put_series(arrays, f"{prefix}.c{i}", df[name].to_numpy(), str(df[name].dtype))
-        spec["columns"].append({"name": _enc(name), "dtype": dtype})
+        spec["columns"].append({"name": encode(name), "dtype": dtype})
     idx = df.index
     if isinstance(idx, pd.RangeIndex):
-        spec["range_index"] = [idx.start, idx.stop, idx.step, _enc(idx.name)]
+        spec["range_index"] = [idx.start, idx.stop, idx.step, encode(idx.name)]
         return spec
     levels = [idx.get_level_values(j) for j in range(idx.nlevels)]
     for j, lev in enumerate(levels):
         dtype = _put_series(arrays, f"{prefix}.i{j}", lev.to_numpy(), str(lev.dtype))
-        spec["index"].append({"name": _enc(lev.name), "dtype": dtype})
+        spec["index"].append({"name": encode(lev.name), "dtype": dtype})
     return spec
 
 
-def _array(arrays, key: str, where: str) -> np.ndarray:
+def array_entry(arrays, key: str, where: str) -> np.ndarray:
     if key not in arrays:
         raise SurrogateFileError(f"{where}: missing array {key!r}")
     return arrays[key]
@@ -313,23 +313,23 @@ def _restore(values: np.ndarray, dtype: str, where: str):
     return values
 
 
-def _frame_from_arrays(spec: Any, prefix: str, arrays, where: str) -> pd.DataFrame:
+def frame_from_arrays(spec: Any, prefix: str, arrays, where: str) -> pd.DataFrame:
     if not isinstance(spec, dict) or not isinstance(spec.get("columns"), list):
         raise SurrogateFileError(f"{where}: table {prefix!r} is malformed")
     data = {}
     names = []
     for i, col in enumerate(spec["columns"]):
-        name = _hashable(_dec(col.get("name"), where), where)
+        name = _hashable(decode(col.get("name"), where), where)
         names.append(name)
-        data[i] = _restore(_array(arrays, f"{prefix}.c{i}", where), col.get("dtype"), where)
+        data[i] = _restore(array_entry(arrays, f"{prefix}.c{i}", where), col.get("dtype"), where)
     lengths = {len(v) for v in data.values()}
     if "range_index" in spec:
         start, stop, step, name = spec["range_index"]
-        index = pd.RangeIndex(int(start), int(stop), int(step), name=_dec(name, where))
+        index = pd.RangeIndex(int(start), int(stop), int(step), name=decode(name, where))
     else:
-        levels = [_restore(_array(arrays, f"{prefix}.i{j}", where), lev.get("dtype"), where)
+        levels = [_restore(array_entry(arrays, f"{prefix}.i{j}", where), lev.get("dtype"), where)
                   for j, lev in enumerate(spec.get("index", []))]
-        lnames = [_dec(lev.get("name"), where) for lev in spec.get("index", [])]
+        lnames = [decode(lev.get("name"), where) for lev in spec.get("index", [])]
         lengths |= {len(v) for v in levels}
         if len(levels) == 1:
             index = pd.Index(levels[0], name=lnames[0])
@@ -346,7 +346,7 @@ def _frame_from_arrays(spec: Any, prefix: str, arrays, where: str) -> pd.DataFra
 # --------------------------------------------------------------------------- save
 
 
-_FITTED_SCALARS = ("y_mean_", "y_scale_", "noise_std_", "signal_std_", "log_marginal_likelihood_",
+FITTED_SCALARS = ("y_mean_", "y_scale_", "noise_std_", "signal_std_", "log_marginal_likelihood_",
                    "mode_correlation_", "fit_warnings_", "interval_scale_")
 
 
@@ -357,21 +357,21 @@ def _payload(model) -> tuple[dict, dict[str, np.ndarray]]:
         gpr = model.estimators_[out]
         arrays[f"gp{i}.X"] = np.asarray(gpr.X_train_, dtype=float)
         arrays[f"gp{i}.y"] = np.asarray(gpr.y_train_, dtype=float)
-        gps[out] = {"index": i, "kernel": _enc(gpr.kernel_), "prior_kernel": _enc(gpr.kernel),
-                    "alpha": _enc(gpr.alpha),
+        gps[out] = {"index": i, "kernel": encode(gpr.kernel_), "prior_kernel": encode(gpr.kernel),
+                    "alpha": encode(gpr.alpha),
                     "n_restarts_optimizer": int(gpr.n_restarts_optimizer),
-                    "random_state": _enc(gpr.random_state),
+                    "random_state": encode(gpr.random_state),
                     "log_marginal_likelihood": float(gpr.log_marginal_likelihood_value_),
-                    "train_index": _enc(model.train_index_[out])}
+                    "train_index": encode(model.train_index_[out])}
     doc = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "meta": metadata(model),
         "class": "GPSurrogate",
-        "params": _enc(model.get_params(deep=False)),
-        "bounds": _enc(model.bounds_), "categories": _enc(model.categories_),
+        "params": encode(model.get_params(deep=False)),
+        "bounds": encode(model.bounds_), "categories": encode(model.categories_),
         "outputs": list(model.outputs_),
-        "fitted": {name: _enc(getattr(model, name)) for name in _FITTED_SCALARS},
+        "fitted": {name: encode(getattr(model, name)) for name in FITTED_SCALARS},
         "feature_names": [str(x) for x in model.feature_names_in_],
-        "versions": _enc(model.versions_),
+        "versions": encode(model.versions_),
         "gps": gps,
         "frames": {name: _frame_to_arrays(getattr(model, name), name, arrays)
                    for name in ("training_data_", "loo_", "validation_")},
@@ -450,107 +450,11 @@ def _read_archive(target: Path) -> tuple[dict, dict[str, np.ndarray]]:
     return doc, arrays
 
 
-def _rebuild(doc: dict, arrays: dict[str, np.ndarray], where: str):
-    from sklearn.gaussian_process import GaussianProcessRegressor
+def read(path) -> tuple[dict, dict[str, np.ndarray], Path]:
+    """The document, the arrays and the archive's path of a model saved by :func:`save`.
 
-    from .gp import GPSurrogate, _blas_limit
-
-    params = _dec(doc.get("params"), where)
-    if not isinstance(params, dict):
-        raise SurrogateFileError(f"{where}: params must be a table")
-    fitted = dict(doc.get("fitted") or {})
-    if doc.get("format_version") == 2:
-        # saved before interval calibration (0.4.x): load it as it predicted, uncalibrated
-        params.setdefault("interval_calibration", "none")
-        fitted.setdefault("interval_scale_", _enc({out: 1.0 for out in doc.get("outputs") or []}))
-    try:
-        model = GPSurrogate(**params)
-        model._check_params()
-    except (TypeError, ValueError) as exc:
-        raise SurrogateFileError(f"{where}: invalid parameters ({exc})") from None
-    model.bounds_ = _dec(doc.get("bounds"), where)
-    model.categories_ = _dec(doc.get("categories"), where)
-    model.outputs_ = list(doc.get("outputs") or [])
-    if not isinstance(model.bounds_, dict) or not isinstance(model.categories_, dict) or not model.outputs_:
-        raise SurrogateFileError(f"{where}: bounds, categories and outputs are required")
-    for name in _FITTED_SCALARS:
-        value = _dec(fitted.get(name), where)
-        if not isinstance(value, dict) or set(value) != set(model.outputs_):
-            raise SurrogateFileError(f"{where}: fitted {name} must have one entry per output")
-        setattr(model, name, value)
-    from sklearn.gaussian_process.kernels import Kernel
-
-    gps = doc.get("gps") or {}
-    model.estimators_, model.kernels_, model.train_index_ = {}, {}, {}
-    from .kernels import design_width
-
-    width = design_width(len(model.bounds_), [len(v) for v in model.categories_.values()],
-                         model.treatment)
-    for out in model.outputs_:
-        g = gps.get(out)
-        if not isinstance(g, dict) or not isinstance(g.get("index"), int):
-            raise SurrogateFileError(f"{where}: no GP for output {out!r}")
-        i = g["index"]
-        X = _array(arrays, f"gp{i}.X", where)
-        y = _array(arrays, f"gp{i}.y", where)
-        if X.dtype != np.float64 or y.dtype != np.float64 or X.ndim != 2 or y.shape != (len(X),) \
-                or X.shape[1] != width or len(X) < 1:
-            raise SurrogateFileError(f"{where}: GP of {out!r}: training arrays of shape {X.shape}, "
-                                     f"{y.shape} (expected (n, {width}) and (n,))")
-        kernel = _dec(g.get("kernel"), where)
-        if not isinstance(kernel, Kernel) or not hasattr(kernel, "k1") or not hasattr(kernel, "k2"):
-            raise SurrogateFileError(f"{where}: GP of {out!r}: the kernel must be signal + noise")
-        alpha = _dec(g.get("alpha"), where)
-        if not isinstance(alpha, float):
-            raise SurrogateFileError(f"{where}: GP of {out!r}: alpha must be a number")
-        gpr = GaussianProcessRegressor(kernel=kernel, alpha=alpha, normalize_y=False,
-                                       optimizer=None,
-                                       n_restarts_optimizer=int(g.get("n_restarts_optimizer", 0)),
-                                       random_state=_dec(g.get("random_state"), where))
-        try:
-            with warnings.catch_warnings(), _blas_limit(len(X)):
-                warnings.simplefilter("ignore")
-                gpr.fit(X, y)
-        except (ValueError, np.linalg.LinAlgError, TypeError) as exc:
-            raise SurrogateFileError(f"{where}: GP of {out!r} cannot be rebuilt ({exc})") from None
-        # as fitted: the prior kernel and optimiser of the original (get_params() equal)
-        prior = _dec(g.get("prior_kernel"), where) if g.get("prior_kernel") is not None else kernel
-        if not isinstance(prior, Kernel):
-            raise SurrogateFileError(f"{where}: GP of {out!r}: prior_kernel is not a kernel")
-        gpr.kernel, gpr.optimizer = prior, "fmin_l_bfgs_b"
-        gpr.log_marginal_likelihood_value_ = float(g.get("log_marginal_likelihood"))
-        model.estimators_[out] = gpr
-        model.kernels_[out] = gpr.kernel_
-        model.train_index_[out] = _dec(g.get("train_index"), where)
-    frames = doc.get("frames") or {}
-    for name in ("training_data_", "loo_", "validation_"):
-        setattr(model, name, _frame_from_arrays(frames.get(name), name, arrays, where))
-    model.n_features_in_ = len(model.bounds_) + len(model.categories_)
-    model.feature_names_in_ = np.array(list(doc.get("feature_names") or []), dtype=object)
-    model.versions_ = _dec(doc.get("versions"), where) or {}
-    return model
-
-
-def load(path):
-    """Load a model saved by :func:`save`; executes nothing from the file.
-
-    Refuses pickles (``model.pkl`` of drumopt 0.3 and earlier) without reading them; warns
-    if the scikit-learn version differs from the one the model was fitted with."""
+    Executes nothing from the file; refuses pickles (``model.pkl`` of drumopt 0.3 and earlier)
+    without reading them. :meth:`surrogate.GPSurrogate.load` rebuilds the estimator from them."""
     target = _resolve_load_target(Path(path))
     doc, arrays = _read_archive(target)
-    try:
-        model = _rebuild(doc, arrays, str(target))
-    except SurrogateFileError:
-        raise
-    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
-        raise SurrogateFileError(f"{target} is not a valid drumopt surrogate file ({type(exc).__name__}: {exc})") from None
-    saved = model.versions_ if isinstance(model.versions_, dict) else {}
-    now = library_versions()
-    if saved.get("scikit-learn") != now["scikit-learn"]:
-        warnings.warn(
-            f"{target} was fitted with scikit-learn {saved.get('scikit-learn')}, this is "
-            f"{now['scikit-learn']}; predictions may differ — refit if in doubt",
-            UserWarning,
-            stacklevel=2,
-        )
-    return model
+    return doc, arrays, target
