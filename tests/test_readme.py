@@ -34,3 +34,12 @@ def test_main_command_is_a_known_cli_command():
     assert main_cmd.split()[0] == "drumopt"
     args = build_parser().parse_args(argv)
     assert callable(args.func)
+
+
+def test_every_file_the_readme_names_is_in_the_repository():
+    text = (ROOT / "README.md").read_text()
+    named = set(re.findall(r"(?<![\w/.])((?:docs|studies|benchmarks|examples)/[\w./-]+\.(?:md|png|toml|py|ipynb))", text))
+    named |= set(re.findall(r"\]\(([\w./-]+)\)", text))
+    assert "docs/validation.md" in named and "docs/quickstart_slice.png" in named
+    missing = sorted(n for n in named if not (ROOT / n).exists())
+    assert not missing, missing
