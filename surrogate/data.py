@@ -142,7 +142,7 @@ def check_bounds(
             warnings.warn(msg + "; the GP extrapolates there", UserWarning, stacklevel=4)
 
 
-def category_codes(df: pd.DataFrame, name: str, levels: Sequence) -> np.ndarray:
+def category_codes(df: pd.DataFrame, name: str, levels: Sequence, role: str = "categorical input") -> np.ndarray:
     """Integer codes of the categorical column ``name``; unknown levels raise."""
     col = df[name]
     codes = pd.Index(list(levels)).get_indexer(col)
@@ -150,7 +150,7 @@ def category_codes(df: pd.DataFrame, name: str, levels: Sequence) -> np.ndarray:
     if bad.any():
         values = list(pd.unique(col[bad]))[:3]
         raise ValueError(
-            f"categorical input {name!r} has unknown value(s) {values} in rows "
+            f"{role} {name!r} has unknown value(s) {values} in rows "
             f"{rows_text(df.index[bad])}; allowed values are {list(levels)}"
         )
     return codes.astype(int)
@@ -161,11 +161,14 @@ def encode(
     bounds: Mapping[str, tuple[float, float]],
     categories: Mapping[str, Sequence],
     onehot: bool,
+    fidelity: tuple[str, Sequence] | None = None,
 ) -> np.ndarray:
-    """Design matrix: continuous inputs scaled to [0, 1] by their bounds, then categoricals.
+    """Design matrix: continuous inputs scaled to [0, 1] by their bounds, then categoricals,
+    then the fidelity.
 
     Categoricals are integer codes (one column each) or, with ``onehot``, one 0/1 column per
-    level.
+    level. ``fidelity`` is ``(column, levels cheapest first)``; its code is the last column,
+    and a frame without that column is encoded at the highest level (a prediction).
     """
     cols = []
     for name, (lo, hi) in bounds.items():
@@ -176,6 +179,12 @@ def encode(
             cols.extend((codes == k).astype(float) for k in range(len(levels)))
         else:
             cols.append(codes.astype(float))
+    if fidelity is not None and len(fidelity[1]) > 1:
+        name, levels = fidelity
+        if name in df.columns:
+            cols.append(category_codes(df, name, levels, "fidelity").astype(float))
+        else:
+            cols.append(np.full(len(df), float(len(levels) - 1)))
     return np.column_stack(cols) if cols else np.empty((len(df), 0))
 
 

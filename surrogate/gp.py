@@ -9,6 +9,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 from scipy.linalg import solve_triangular
+from scipy.stats import qmc
 from sklearn.base import BaseEstimator
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
@@ -73,6 +74,12 @@ class GPSurrogate(BaseEstimator):
         by the factor (>= 1) that makes the held-out design means of a 5-fold refit
         consistent (:func:`surrogate.validation.consistency_scale`; 6 fits instead of 1, more
         conservative with few designs). ``"none"``: the plain GP interval.
+    fidelity : mapping {column: levels} or None
+        Runs of several fidelities (e.g. ``{"preset": ["smoke", "lab", "paper"]}``, levels
+        cheapest first) in one model: the fidelity is an input of the GP, the correlation
+        between levels is learned (:mod:`surrogate.kernels`, Kennedy & O'Hagan's
+        auto-regressive model), the noise is learned per level, and a prediction frame without
+        that column is predicted at the highest level.
 
     Fitted attributes
     -----------------
@@ -81,9 +88,17 @@ class GPSurrogate(BaseEstimator):
         run (output units), the prior standard deviation of the latent function, the latent
         correlation between levels of the categorical input (box centre) and the log marginal
         likelihood.
+    level_mean_
+        Per output: each fidelity level's mean, on which its runs are centred (None without
+        ``fidelity``; ``y_mean_`` is then the highest level's).
     interval_scale_
         Per output: the factor applied to the latent standard deviation (1 with
         ``interval_calibration="none"``).
+    fidelity_correlation_, fidelity_noise_std_
+        Per output and fidelity level: the correlation, over the design box, of its predicted
+        mean with the highest level's (1: the same trends up to scale and offset), and the noise
+        standard deviation of one run (output units); None without ``fidelity``.
+        ``noise_std_`` is the highest level's.
     bounds_, categories_, outputs_
         The resolved configuration.
     validation_ (also ``validation``), loo_
@@ -107,6 +122,7 @@ class GPSurrogate(BaseEstimator):
         out_of_bounds: str = "warn",
         cv: str = "design",
         interval_calibration: str = INTERVAL_CALIBRATIONS[0],
+        fidelity: Mapping[str, Sequence] | None = None,
     ):
         self.inputs = inputs
         self.categorical = categorical
@@ -120,6 +136,7 @@ class GPSurrogate(BaseEstimator):
         self.out_of_bounds = out_of_bounds
         self.cv = cv
         self.interval_calibration = interval_calibration
+        self.fidelity = fidelity
 
     # ------------------------------------------------------------------ parameters
     def _check_params(self) -> None:
@@ -145,12 +162,33 @@ class GPSurrogate(BaseEstimator):
                 raise ValueError(f"{name} must be a pair (low, high), got {b!r}") from None
             if not (0 < lo < hi < np.inf):
                 raise ValueError(f"{name} must satisfy 0 < low < high < inf, got {b!r}")
+        self._parse_fidelity()
+
+    def _parse_fidelity(self) -> tuple[str, list] | None:
+        """``(column, levels cheapest first)`` of the ``fidelity`` parameter, or None."""
+        f = self.fidelity
+        if f is None:
+            return None
+        if not isinstance(f, Mapping) or len(f) != 1:
+            raise ValueError("fidelity must be None or one {column: [levels, cheapest first]}, "
+                             f"e.g. {{'preset': ['smoke', 'paper']}}, got {f!r}")
+        (name, levels), = f.items()
+        if isinstance(levels, str) or not isinstance(levels, Sequence) or len(levels) == 0 \
+                or len(set(levels)) != len(levels):
+            raise ValueError(f"fidelity[{name!r}] must be a non-empty list of distinct levels, "
+                             f"cheapest first, got {levels!r}")
+        return str(name), list(levels)
+
+    @property
+    def _n_fidelities(self) -> int:
+        return len(self.fidelity_[1]) if getattr(self, "fidelity_", None) else 1
 
     def _resolve_config(self, df: pd.DataFrame) -> None:
         inputs = _data.parse_inputs(self.inputs)
         cats = _data.parse_categorical(self.categorical)
         outputs = _data.parse_outputs(self.outputs)
-        names = list(inputs) + list(cats) + outputs
+        fidelity = self._parse_fidelity()
+        names = list(inputs) + list(cats) + outputs + ([fidelity[0]] if fidelity else [])
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"column {dup[0]!r} is used more than once among inputs/categorical/outputs")
@@ -174,9 +212,13 @@ class GPSurrogate(BaseEstimator):
                     f"{_data.rows_text(df.index[col.isna().to_numpy()])}"
                 )
             categories[name] = sorted(pd.unique(col).tolist(), key=str) if levels is None else levels
+        if fidelity is not None:
+            _data.require_columns(df, [fidelity[0]], "the fidelity")
+            _data.category_codes(df, fidelity[0], fidelity[1], "fidelity")
         self.bounds_ = bounds
         self.categories_ = categories
         self.outputs_ = outputs
+        self.fidelity_ = fidelity
 
     # ------------------------------------------------------------------ fitting
     @property
@@ -184,7 +226,7 @@ class GPSurrogate(BaseEstimator):
         return self.treatment == "onehot"
 
     def _encode(self, df: pd.DataFrame) -> np.ndarray:
-        return _data.encode(df, self.bounds_, self.categories_, self._onehot)
+        return _data.encode(df, self.bounds_, self.categories_, self._onehot, self.fidelity_)
 
     def fit(self, runs, y=None) -> GPSurrogate:
         """Fit one GP per output to ``runs`` (a DataFrame, one row per DEM run); returns self.
@@ -195,7 +237,7 @@ class GPSurrogate(BaseEstimator):
         df = _data.as_frame(runs)
         self._resolve_config(df)
         _data.check_bounds(df, self.bounds_, self.out_of_bounds, "in the training runs")
-        design_cols = list(self.bounds_) + list(self.categories_)
+        design_cols = list(self.bounds_) + list(self.categories_) + ([self.fidelity_[0]] if self.fidelity_ else [])
         X_all = self._encode(df)
         designs_all = _data.design_groups(df, design_cols)
         groups_all = designs_all if self.cv == "design" else np.arange(len(df))
@@ -203,9 +245,9 @@ class GPSurrogate(BaseEstimator):
         levels = [len(v) for v in self.categories_.values()]
         self.estimators_: dict[str, GaussianProcessRegressor] = {}
         self.kernels_, self.noise_std_, self.signal_std_ = {}, {}, {}
-        self.y_mean_, self.y_scale_, self.log_marginal_likelihood_ = {}, {}, {}
+        self.y_mean_, self.y_scale_, self.log_marginal_likelihood_, self.level_mean_ = {}, {}, {}, {}
         self.mode_correlation_, self.train_index_, self.fit_warnings_ = {}, {}, {}
-        self.interval_scale_ = {}
+        self.interval_scale_, self.fidelity_correlation_, self.fidelity_noise_std_ = {}, {}, {}
         loo_parts = []
         for i, out in enumerate(self.outputs_):
             y_all = _data.numeric_column(df, out, "output", allow_nan=True)
@@ -245,14 +287,19 @@ class GPSurrogate(BaseEstimator):
                         UserWarning,
                         stacklevel=2,
                     )
-            mean, scale = float(y.mean()), float(y.std())
-            yn = (y - mean) / scale
+            offset = self._level_offsets(out, X, y)
+            mean = float(y.mean()) if offset is None else offset[-1]
+            row_mean = mean if offset is None else np.asarray(offset)[X[:, -1].astype(int)]
+            scale = float((y - row_mean).std())
+            yn = (y - row_mean) / scale
             kernel = build_kernel(
                 len(self.bounds_),
                 levels,
                 self.treatment,
                 length_scale_bounds=tuple(self.length_scale_bounds),
                 noise_bounds=tuple(self.noise_bounds),
+                fidelities=self._n_fidelities,
+                start=self._fidelity_start(X, yn, levels, i) if self._n_fidelities > 1 else None,
             )
             gpr = GaussianProcessRegressor(
                 kernel=kernel,
@@ -272,12 +319,14 @@ class GPSurrogate(BaseEstimator):
             k = gpr.kernel_
             self.estimators_[out] = gpr
             self.kernels_[out] = k
-            self.y_mean_[out], self.y_scale_[out] = mean, scale
-            self.noise_std_[out] = float(np.sqrt(k.k2.noise_level) * scale)
+            self.y_mean_[out], self.y_scale_[out], self.level_mean_[out] = mean, scale, offset
+            centre = self._centre_point()
+            self.noise_std_[out] = float(np.sqrt(k.k2.diag(centre)[0]) * scale)
             self.log_marginal_likelihood_[out] = float(gpr.log_marginal_likelihood_value_)
             self.train_index_[out] = df.index[mask]
-            self.signal_std_[out] = float(np.sqrt(k.k1.diag(self._centre_point()).mean()) * scale)
+            self.signal_std_[out] = float(np.sqrt(k.k1.diag(centre).mean()) * scale)
             self.mode_correlation_[out] = self._mode_correlation(k.k1)
+            self.fidelity_correlation_[out], self.fidelity_noise_std_[out] = self._fidelity_terms(gpr, scale)
             if self.interval_calibration == "t":
                 self.interval_scale_[out] = student_t_scale(n_designs, len(gpr.kernel_.theta))
             elif self.interval_calibration == "cv":
@@ -285,18 +334,19 @@ class GPSurrogate(BaseEstimator):
             else:
                 self.interval_scale_[out] = 1.0
             # (m, v): closed-form leave-one-design-out mean and predictive variance
-            noise_n = float(k.k2.noise_level)
+            noise_n = k.k2.diag(X)  # per row: each fidelity has its own noise
             part = sub[design_cols].copy()
             part.insert(0, "output", out)
             part["design"] = designs
             part["y"] = y
-            part["loo_mean"] = m * scale + mean
+            part["loo_mean"] = m * scale + row_mean
             part["loo_pred_std"] = np.sqrt(v) * scale
             part["loo_std"] = np.sqrt(np.maximum(v - noise_n, 0.0)) * scale
             part["z"] = (part["y"] - part["loo_mean"]) / part["loo_pred_std"]
             loo_parts.append(part)
         self.loo_ = pd.concat(loo_parts)
-        self.validation_ = validation_table(self.loo_, list(self.categories_))
+        self.validation_ = validation_table(self.loo_, list(self.categories_)
+                                            + ([self.fidelity_[0]] if self.fidelity_ else []))
         keep = design_cols + [c for c in self.outputs_]
         extra = [c for c in ("seed", "replicate") if c in df.columns and c not in keep]
         self.training_data_ = df[keep + extra].copy()
@@ -332,7 +382,7 @@ class GPSurrogate(BaseEstimator):
             n = g.size().loc[first["_design"]].to_numpy()
             residual.append(g.mean().loc[first["_design"]].to_numpy() - p[f"{out}_mean"].to_numpy())
             latent.append(p[f"{out}_std"].to_numpy() ** 2)
-            noise.append(np.full(n.size, part.noise_std_[out] ** 2) / n)
+            noise.append((p[f"{out}_pred_std"].to_numpy() ** 2 - latent[-1]) / n)  # each row's level
         if not residual:
             return 1.0
         return consistency_scale(np.concatenate(residual), np.concatenate(latent), np.concatenate(noise))
@@ -359,6 +409,81 @@ class GPSurrogate(BaseEstimator):
         off = C[~np.eye(len(levels), dtype=bool)]
         return float(off.mean())
 
+    def _level_offsets(self, out: str, X: np.ndarray, y: np.ndarray) -> list[float] | None:
+        """Per fidelity level, the mean of its runs (None with one fidelity).
+
+        Each level's targets are centred on their own mean before the GP sees them, so an
+        offset between fidelities is not mistaken for a lack of correlation (Kennedy &
+        O'Hagan's model has a regression term per level; this is its constant, plugged in)."""
+        if self._n_fidelities < 2:
+            return None
+        codes = X[:, -1].astype(int)
+        name, levels = self.fidelity_
+        absent = [lev for i, lev in enumerate(levels) if not (codes == i).any()]
+        if absent:
+            raise ValueError(f"output {out!r}: no runs at fidelity {name} = {absent}; every level "
+                             "of the fidelity needs runs (or leave it out of fidelity)")
+        return [float(y[codes == i].mean()) for i in range(len(levels))]
+
+    def _fidelity_start(self, X: np.ndarray, yn: np.ndarray, levels: list[int], i: int) -> dict:
+        """A first point for the multi-fidelity likelihood search, from the levels one by one.
+
+        The lowest level is fitted alone; each higher level's weight on it is the regression of
+        that level's (centred) runs on the low fit's mean there, its own variance the residual
+        variance. Joint fits from a default start often stop at a worse optimum that calls the
+        few expensive runs noise (measured on Forrester's function: 5 of 8 seeds)."""
+        codes = X[:, -1].astype(int)
+        low = codes == 0
+        first = build_kernel(len(self.bounds_), levels, self.treatment,
+                             length_scale_bounds=tuple(self.length_scale_bounds),
+                             noise_bounds=tuple(self.noise_bounds))
+        gpr = GaussianProcessRegressor(kernel=first, alpha=1e-10, normalize_y=False,
+                                       n_restarts_optimizer=int(self.n_restarts),
+                                       random_state=None if self.seed is None else int(self.seed) + i)
+        with warnings.catch_warnings(), _blas_limit(int(low.sum())):
+            warnings.simplefilter("ignore")
+            gpr.fit(X[low, :-1], yn[low])
+            mu = gpr.predict(X[:, :-1])
+        scales, variances = [], []
+        for t in range(1, self._n_fidelities):
+            a, b = mu[codes == t], yn[codes == t]
+            rho = float(a @ b / (a @ a)) if a @ a > 0 else 1.0
+            scales.append(rho if rho > 0 else 1e-2)
+            variances.append(float(max(np.var(b - rho * a), 1e-3)))
+        noise = float(gpr.kernel_.k2.noise_level)
+        return {"signal": gpr.kernel_.k1, "scales": scales, "variances": variances,
+                "noise": [noise] * self._n_fidelities}
+
+    def _fidelity_terms(self, gpr: GaussianProcessRegressor, scale: float) -> tuple[dict | None, dict | None]:
+        """Per fidelity level: how its predicted trends follow the highest level's, and its noise.
+
+        The correlation is Pearson's, over 256 Sobol points of the design box (each level of the
+        first categorical in turn, then averaged), between the predicted mean at that level and at
+        the highest: 1 when the cheap level's trends are the expensive level's up to scale and
+        offset. (The kernel's own correlation at a point counts a learned offset or slope between
+        levels as unexplained, so it reads low where the cheap runs determine the shape.)"""
+        if not self.fidelity_:
+            return None, None
+        name, levels = self.fidelity_
+        u = qmc.Sobol(len(self.bounds_), scramble=False).random(256)
+        base = pd.DataFrame({n: lo + u[:, j] * (hi - lo) for j, (n, (lo, hi)) in enumerate(self.bounds_.items())})
+        for n, lev in self.categories_.items():
+            base[n] = lev[0]
+        modes = [None]
+        if self.categories_:
+            first, modes = next(iter(self.categories_.items()))
+        corr = np.zeros(len(levels))
+        for mode in modes:
+            frame = base if mode is None else base.assign(**{first: mode})
+            means = [gpr.kernel_.k1(self._encode(frame.assign(**{name: lev})), gpr.X_train_) @ gpr.alpha_
+                     for lev in levels]
+            corr += [np.corrcoef(m, means[-1])[0, 1] if np.std(m) > 0 else 0.0 for m in means]
+        corr /= len(modes)
+        X = self._encode(pd.DataFrame([{**base.iloc[0].to_dict(), name: lev} for lev in levels]))
+        noise = np.sqrt(gpr.kernel_.k2.diag(X)) * scale
+        return ({lev: float(c) for lev, c in zip(levels, corr)},
+                {lev: float(v) for lev, v in zip(levels, noise)})
+
     # ------------------------------------------------------------------ prediction
     @property
     def validation(self) -> pd.DataFrame:
@@ -376,8 +501,10 @@ class GPSurrogate(BaseEstimator):
             var = np.maximum(k.k1.diag(X) - np.einsum("ij,ij->j", V, V), 0.0)
         scale = self.y_scale_[out]
         var = var * self.interval_scale_[out] ** 2
-        pred_var = var + k.k2.noise_level
-        return mean * scale + self.y_mean_[out], np.sqrt(var) * scale, np.sqrt(pred_var) * scale
+        pred_var = var + k.k2.diag(X)
+        offset = self.level_mean_[out]
+        centre = self.y_mean_[out] if offset is None else np.asarray(offset)[X[:, -1].astype(int)]
+        return mean * scale + centre, np.sqrt(var) * scale, np.sqrt(pred_var) * scale
 
     def _prepare(self, data, out_of_bounds: str | None) -> tuple[pd.DataFrame, np.ndarray]:
         check_is_fitted(self, "estimators_")
@@ -449,6 +576,9 @@ class GPSurrogate(BaseEstimator):
             }
             if self.categories_:
                 row["mode_correlation"] = self.mode_correlation_[out]
+            if self.fidelity_:
+                row.update({f"fidelity_correlation[{lev}]": c
+                            for lev, c in self.fidelity_correlation_[out].items()})
             comps = matern_components(self.kernels_[out])
             if comps:
                 ls = comps[0][1][: len(ranges)] * ranges
@@ -462,7 +592,8 @@ class GPSurrogate(BaseEstimator):
     def _describe(self) -> str:
         inputs = ", ".join(f"{n} ∈ [{lo:g}, {hi:g}]" for n, (lo, hi) in self.bounds_.items())
         cats = ", ".join(f"{n} ∈ {list(v)}" for n, v in self.categories_.items()) or "none"
-        return f"inputs: {inputs}; categorical: {cats}; treatment: {self.treatment}"
+        fid = f"; fidelity {self.fidelity_[0]} ∈ {self.fidelity_[1]}" if self.fidelity_ else ""
+        return f"inputs: {inputs}; categorical: {cats}; treatment: {self.treatment}{fid}"
 
     def _repr_html_(self) -> str:
         try:
@@ -535,6 +666,10 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
         # saved before interval calibration (0.4.x): load it as it predicted, uncalibrated
         params.setdefault("interval_calibration", "none")
         fitted.setdefault("interval_scale_", _io.encode({out: 1.0 for out in doc.get("outputs") or []}))
+    if doc.get("format_version", 0) <= 3:
+        # saved before fidelities (0.5.0 and earlier): one fidelity
+        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_"):
+            fitted.setdefault(name, _io.encode({out: None for out in doc.get("outputs") or []}))
     try:
         model = cls(**params)
         model._check_params()
@@ -552,8 +687,9 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
         setattr(model, name, value)
     gps = doc.get("gps") or {}
     model.estimators_, model.kernels_, model.train_index_ = {}, {}, {}
+    model.fidelity_ = model._parse_fidelity()
     width = design_width(len(model.bounds_), [len(v) for v in model.categories_.values()],
-                         model.treatment)
+                         model.treatment, model._n_fidelities)
     for out in model.outputs_:
         g = gps.get(out)
         if not isinstance(g, dict) or not isinstance(g.get("index"), int):

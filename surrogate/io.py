@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 FORMAT = "drumopt.surrogate"
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 MODEL_FILE = "model.npz"
 JSON_ENTRY = "model.json"
 LEGACY_FILE = "model.pkl"
@@ -169,11 +169,11 @@ def check_save_target(path) -> Path:
 def _kernel_classes() -> dict[str, type]:
     from sklearn.gaussian_process import kernels as k
 
-    from .kernels import CategoricalKernel, Projected
+    from .kernels import CategoricalKernel, FidelityScale, LevelIndicator, Projected
 
     return {c.__name__: c for c in (k.Sum, k.Product, k.ConstantKernel, k.Matern, k.WhiteKernel,
                                     k.RBF, k.DotProduct, k.RationalQuadratic, k.Exponentiation,
-                                    Projected, CategoricalKernel)}
+                                    Projected, CategoricalKernel, FidelityScale, LevelIndicator)}
 
 
 def encode(v: Any) -> Any:
@@ -347,7 +347,8 @@ def frame_from_arrays(spec: Any, prefix: str, arrays, where: str) -> pd.DataFram
 
 
 FITTED_SCALARS = ("y_mean_", "y_scale_", "noise_std_", "signal_std_", "log_marginal_likelihood_",
-                   "mode_correlation_", "fit_warnings_", "interval_scale_")
+                   "mode_correlation_", "fit_warnings_", "interval_scale_", "fidelity_correlation_",
+                   "fidelity_noise_std_", "level_mean_")
 
 
 def _payload(model) -> tuple[dict, dict[str, np.ndarray]]:

@@ -20,10 +20,17 @@ Treatments of a categorical input ``c`` (x = scaled continuous inputs):
     ``s₀² Matern₀(x) + Σ_c s_c² Matern_c(x) · δ(c, c') + noise``: a shared function plus an
     independent function per level, each with its own variance and length scales (a mode
     shift is the limit of long mode-specific length scales).
+
+Fidelities (``fidelities = L > 1``; a column of integer codes 0 … L−1, cheapest first): the
+signal is a sum of one component per level, ``Σ_s k_s(x, c) · w_s(t) w_s(t')``, each ``k_s`` a
+signal of the treatment above and ``w_s(t) = 0`` below level ``s``, ``1`` at ``s`` and a learned
+scale above (:class:`FidelityScale`). With two levels that is Kennedy & O'Hagan's (2000)
+auto-regressive model, ``f_high = ρ f_low + δ``; with more it is a triangular linear model of
+coregionalisation that contains their chain. The noise is learned per level.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from sklearn.gaussian_process.kernels import (
@@ -160,6 +167,99 @@ class CategoricalKernel(Kernel):
         return f"Exchangeable(col={self.column}, rho={self.correlation:.3g})"
 
 
+class LevelIndicator(Kernel):
+    """``1`` where both rows have level ``level`` in the integer-coded column ``column``, else 0.
+
+    No hyper-parameters; multiplied into a :class:`WhiteKernel` it gives one level its own
+    noise."""
+
+    def __init__(self, column: int, level: int):
+        self.column = column
+        self.level = level
+
+    def _is(self, X) -> np.ndarray:
+        return (np.asarray(X, dtype=float)[:, self.column] == self.level).astype(float)
+
+    def __call__(self, X, Y=None, eval_gradient: bool = False):
+        a = self._is(X)
+        if Y is not None and eval_gradient:
+            raise ValueError("Gradient can only be evaluated when Y is None.")
+        b = a if Y is None else self._is(Y)
+        K = np.outer(a, b)
+        return (K, np.empty((a.size, a.size, 0))) if eval_gradient else K
+
+    def diag(self, X) -> np.ndarray:
+        return self._is(X)
+
+    def is_stationary(self) -> bool:
+        return False
+
+    @property
+    def requires_vector_input(self) -> bool:
+        return True
+
+    def __repr__(self) -> str:
+        return f"Level(col={self.column}, ={self.level})"
+
+
+class FidelityScale(Kernel):
+    """Rank-one kernel ``w(t) w(t')`` on the integer-coded fidelity column ``column``.
+
+    ``w(t)`` is 0 for ``t < start``, 1 at ``t = start`` and ``scales[t − start − 1]`` above
+    (dimensionless, learned in log space within ``scale_bounds``): the weight with which the
+    component that enters at level ``start`` appears at each higher level."""
+
+    def __init__(self, column: int, start: int, scales: Sequence[float] | np.ndarray,
+                 scale_bounds: tuple[float, float] | str = (1e-2, 1e2)):
+        self.column = column
+        self.start = start
+        self.scales = scales
+        self.scale_bounds = scale_bounds
+
+    @property
+    def hyperparameter_scales(self) -> Hyperparameter:
+        return Hyperparameter("scales", "numeric", self.scale_bounds, len(np.atleast_1d(self.scales)))
+
+    def _weights(self, X) -> tuple[np.ndarray, np.ndarray]:
+        t = np.asarray(X, dtype=float)[:, self.column].astype(int)
+        s = np.atleast_1d(np.asarray(self.scales, dtype=float))
+        table = np.concatenate([np.zeros(self.start), [1.0], s])
+        w = table[np.clip(t, 0, table.size - 1)]
+        w[t >= table.size] = 0.0
+        return w, t
+
+    def __call__(self, X, Y=None, eval_gradient: bool = False):
+        a, ta = self._weights(X)
+        if Y is not None and eval_gradient:
+            raise ValueError("Gradient can only be evaluated when Y is None.")
+        b = a if Y is None else self._weights(Y)[0]
+        K = np.outer(a, b)
+        if not eval_gradient:
+            return K
+        if self.hyperparameter_scales.fixed:
+            return K, np.empty((a.size, a.size, 0))
+        s = np.atleast_1d(np.asarray(self.scales, dtype=float))
+        grad = np.empty((a.size, a.size, s.size))
+        for j in range(s.size):
+            on = (ta == self.start + 1 + j).astype(float) * s[j]  # d w / d log s_j
+            grad[:, :, j] = np.outer(on, a) + np.outer(a, on)
+        return K, grad
+
+    def diag(self, X) -> np.ndarray:
+        return self._weights(X)[0] ** 2
+
+    def is_stationary(self) -> bool:
+        return False
+
+    @property
+    def requires_vector_input(self) -> bool:
+        return True
+
+    def __repr__(self) -> str:
+        s = ", ".join(f"{v:.3g}" for v in np.atleast_1d(self.scales))
+        return f"FidelityScale(col={self.column}, from {self.start}, scales=[{s}])"
+
+
 def _matern(n: int, length_scale_bounds: tuple[float, float]) -> Matern:
     lo, hi = length_scale_bounds
     start = float(np.clip(0.5, lo, hi))
@@ -170,6 +270,34 @@ def _amplitude(bounds: tuple[float, float], value: float = 1.0) -> ConstantKerne
     return ConstantKernel(float(np.clip(value, *bounds)), constant_value_bounds=bounds)
 
 
+def _signal(n_continuous: int, levels: Sequence[int], treatment: str,
+            length_scale_bounds: tuple[float, float], variance_bounds: tuple[float, float],
+            amplitude: float = 1.0) -> Kernel:
+    """The signal kernel (no noise) of one treatment, its variance ``amplitude`` at the start
+    (normalised units); see the module docstring."""
+    cont = list(range(n_continuous))
+    if not levels:
+        return _amplitude(variance_bounds, amplitude) * Projected(
+            _matern(n_continuous, length_scale_bounds), cont, "matern")
+    if treatment == "onehot":
+        width = n_continuous + int(sum(levels))
+        return _amplitude(variance_bounds, amplitude) * Projected(
+            _matern(width, length_scale_bounds), list(range(width)), "matern")
+    if treatment == "exchangeable":
+        signal: Kernel = Projected(_matern(n_continuous, length_scale_bounds), cont, "matern")
+        for j in range(len(levels)):
+            signal = Product(signal, CategoricalKernel(n_continuous + j))
+        return _amplitude(variance_bounds, amplitude) * signal
+    # additive: shared + one independent function per level of each categorical
+    signal = _amplitude(variance_bounds, amplitude) * Projected(
+        _matern(n_continuous, length_scale_bounds), cont, "shared")
+    for j in range(len(levels)):
+        specific = Projected(_matern(n_continuous, length_scale_bounds), cont, f"specific{j}")
+        delta = CategoricalKernel(n_continuous + j, 0.0, "fixed")
+        signal = Sum(signal, _amplitude(variance_bounds, 0.3 * amplitude) * Product(specific, delta))
+    return signal
+
+
 def build_kernel(
     n_continuous: int,
     levels: Sequence[int],
@@ -178,49 +306,54 @@ def build_kernel(
     length_scale_bounds: tuple[float, float] = (0.05, 50.0),
     variance_bounds: tuple[float, float] = (1e-5, 1e2),
     noise_bounds: tuple[float, float] = (1e-8, 2.0),
+    fidelities: int = 1,
+    start: Mapping | None = None,
 ) -> Sum:
-    """Return ``signal + WhiteKernel`` for the design matrix layout of :func:`design_width`.
+    """Return ``signal + noise`` for the design matrix layout of :func:`design_width`.
 
-    ``levels`` holds the number of levels of each categorical input. Length scales are in
-    unit-box units; variances and noise in units of the normalised target (variance 1).
-    The result is always a ``Sum`` whose ``k1`` is the signal and ``k2`` the noise.
+    ``levels`` holds the number of levels of each categorical input, ``fidelities`` the
+    number of fidelity levels (the last column of the design matrix when > 1). Length scales
+    are in unit-box units; variances and noise in units of the normalised target (variance
+    1). The result is always a ``Sum`` whose ``k1`` is the signal and ``k2`` the noise.
+
+    ``start`` (several fidelities only) sets the first point of the hyper-parameter search:
+    ``signal`` (a fitted signal kernel of the lowest level, used as its component), ``scales``
+    (the weight of that component at each higher level), ``variances`` (each higher level's
+    own component) and ``noise`` (per level), all in normalised units.
     """
     if treatment not in TREATMENTS:
         raise ValueError(f"treatment must be one of {list(TREATMENTS)}, got {treatment!r}")
-    cont = list(range(n_continuous))
-    noise = WhiteKernel(float(np.clip(0.1, *noise_bounds)), noise_level_bounds=noise_bounds)
-    if not levels:
-        signal = _amplitude(variance_bounds) * Projected(
-            _matern(n_continuous, length_scale_bounds), cont, "matern"
-        )
-        return Sum(signal, noise)
-    if treatment == "onehot":
-        width = n_continuous + int(sum(levels))
-        signal = _amplitude(variance_bounds) * Projected(
-            _matern(width, length_scale_bounds), list(range(width)), "matern"
-        )
-        return Sum(signal, noise)
-    if treatment == "exchangeable":
-        signal: Kernel = Projected(_matern(n_continuous, length_scale_bounds), cont, "matern")
-        for j in range(len(levels)):
-            signal = Product(signal, CategoricalKernel(n_continuous + j))
-        return Sum(_amplitude(variance_bounds) * signal, noise)
-    # additive: shared + one independent function per level of each categorical
-    signal = _amplitude(variance_bounds) * Projected(
-        _matern(n_continuous, length_scale_bounds), cont, "shared"
-    )
-    for j in range(len(levels)):
-        specific = Projected(_matern(n_continuous, length_scale_bounds), cont, f"specific{j}")
-        delta = CategoricalKernel(n_continuous + j, 0.0, "fixed")
-        signal = Sum(signal, _amplitude(variance_bounds, 0.3) * Product(specific, delta))
+    noise_start = float(np.clip(0.1, *noise_bounds))
+    if fidelities <= 1:
+        return Sum(_signal(n_continuous, levels, treatment, length_scale_bounds, variance_bounds),
+                   WhiteKernel(noise_start, noise_level_bounds=noise_bounds))
+    col = design_width(n_continuous, levels, treatment)
+    start = dict(start or {})
+    scales = np.clip(np.asarray(start.get("scales", np.ones(fidelities - 1)), float), 1e-2, 1e2)
+    variances = start.get("variances", [0.3] * (fidelities - 1))
+    noises = np.clip(np.asarray(start.get("noise", [noise_start] * fidelities), float), *noise_bounds)
+    signal = noise = None
+    for s in range(fidelities):
+        if s == fidelities - 1:
+            weights: Kernel = LevelIndicator(col, s)
+        else:
+            weights = FidelityScale(col, s, scales if s == 0 else np.ones(fidelities - s - 1))
+        if s == 0 and start.get("signal") is not None:
+            own_signal = start["signal"].clone_with_theta(start["signal"].theta)
+        else:
+            amp = 1.0 if s == 0 else float(variances[s - 1])
+            own_signal = _signal(n_continuous, levels, treatment, length_scale_bounds, variance_bounds, amp)
+        part = Product(own_signal, weights)
+        own = Product(WhiteKernel(float(noises[s]), noise_level_bounds=noise_bounds), LevelIndicator(col, s))
+        signal = part if signal is None else Sum(signal, part)
+        noise = own if noise is None else Sum(noise, own)
     return Sum(signal, noise)
 
 
-def design_width(n_continuous: int, levels: Sequence[int], treatment: str) -> int:
-    """Number of columns of the GP design matrix."""
-    if treatment == "onehot":
-        return n_continuous + int(sum(levels))
-    return n_continuous + len(levels)
+def design_width(n_continuous: int, levels: Sequence[int], treatment: str, fidelities: int = 1) -> int:
+    """Number of columns of the GP design matrix (the fidelity code last, when > 1 level)."""
+    width = n_continuous + (int(sum(levels)) if treatment == "onehot" else len(levels))
+    return width + (1 if fidelities > 1 else 0)
 
 
 def walk(kernel: Kernel):

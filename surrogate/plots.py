@@ -53,7 +53,8 @@ def plot_slice(
     the first take ``fixed`` or their first level; fixing the first categorical shows that level
     only. Shaded: 95 % band of the latent mean (``_std``); dashed, with ``show_pred``: 95 % band
     of one new run (``_pred_std``). Training runs whose other continuous inputs lie within
-    ``data_window`` (fraction of each range) of the slice are drawn solid, others faint.
+    ``data_window`` (fraction of each range) of the slice are drawn solid, others faint (with
+    several fidelities, only runs of the highest level, at which the curves are, are solid).
     """
     if input not in model.bounds_:
         raise ValueError(f"input must be a continuous input, one of {list(model.bounds_)}, got {input!r}")
@@ -86,6 +87,9 @@ def plot_slice(
             near = near & (np.abs(data[n].to_numpy(dtype=float) - float(v)) <= data_window * (b - a))
         else:
             near = near & (data[n] == v).to_numpy()
+    fidelity = getattr(model, "fidelity_", None)
+    if fidelity and fidelity[0] in data.columns:  # the curves are at the highest level
+        near = near & (data[fidelity[0]] == fidelity[1][-1]).to_numpy()
     for ax, out in zip(axes, outs):
         for i, mode in enumerate(modes):
             frame = pd.DataFrame({input: x, **{k: [v] * n_points for k, v in base.items()}})

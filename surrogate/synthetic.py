@@ -153,3 +153,35 @@ def drum_runs(n_designs: int = 10, replicates: int = 2, seed: int = 0) -> pd.Dat
             df["axial_velocity"] = vel + rng.normal(0, 0.02, len(u))
             frames.append(df)
     return pd.concat(frames, ignore_index=True)
+
+
+# ----------------------------------------------------------------- several fidelities
+FORRESTER_OPTIMUM = (0.757249, -6.020740)
+"""``(x, f_high(x))`` at the minimum of :func:`forrester` on [0, 1]."""
+
+
+def forrester(x: np.ndarray, fidelity: str = "high", a: float = 0.5, b: float = 10.0,
+              c: float = -5.0) -> np.ndarray:
+    """Forrester, Sóbester & Keane's (2007) two-fidelity benchmark on x ∈ [0, 1].
+
+    ``f_high = (6x − 2)² sin(12x − 4)``; ``f_low = a·f_high + b·(x − 0.5) + c``: a cheap function
+    of a different trend (with the defaults its minimum is at x ≈ 0.092 against 0.757). The
+    standard test of a multi-fidelity surrogate (e.g. SMT's MFK, Emukit)."""
+    x = np.asarray(x, dtype=float)
+    high = (6.0 * x - 2.0) ** 2 * np.sin(12.0 * x - 4.0)
+    return high if fidelity == "high" else a * high + b * (x - 0.5) + c
+
+
+def forrester_runs(n_low: int = 11, n_high: int = 4, noise: float = 0.0, seed: int = 0,
+                   column: str = "fidelity") -> pd.DataFrame:
+    """A runs table of :func:`forrester`: ``n_low`` cheap runs on an even grid and ``n_high``
+    expensive ones on a nested subset of it (``x``, ``column`` ∈ {"low", "high"}, ``y``)."""
+    rng = np.random.default_rng(seed)
+    x_low = np.linspace(0.0, 1.0, n_low)
+    x_high = x_low[np.round(np.linspace(0, n_low - 1, n_high)).astype(int)]
+    rows = [{"x": x, column: "low", "y": float(forrester(x, "low"))} for x in x_low]
+    rows += [{"x": x, column: "high", "y": float(forrester(x, "high"))} for x in x_high]
+    df = pd.DataFrame(rows)
+    if noise:
+        df["y"] += rng.normal(0.0, noise, len(df))
+    return df

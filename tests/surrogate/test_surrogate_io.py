@@ -70,7 +70,7 @@ def test_directory_layout_and_metadata(fitted, tmp_path):
     names = {p.name for p in (tmp_path / "m").iterdir()}
     assert names == {"model.npz", "meta.json", "training.csv", "validation.csv", "summary.csv"}
     meta = json.loads((tmp_path / "m" / "meta.json").read_text())
-    assert meta["format"] == "drumopt.surrogate" and meta["format_version"] == sio.FORMAT_VERSION == 3
+    assert meta["format"] == "drumopt.surrogate" and meta["format_version"] == sio.FORMAT_VERSION == 4
     assert set(meta["versions"]) >= {"python", "numpy", "scipy", "scikit-learn", "pandas", "drumopt"}
     assert meta["config"]["inputs"] == {"barrel_ratio": [0.3, 0.95], "helical_angle": [8.0, 30.0]}
     assert meta["config"]["categorical"] == {"loading_mode": ["ejection", "pushing"]}
@@ -175,6 +175,24 @@ def _edit_json(src, dst, edit):
     edit(doc)
     arrays["model.json"] = np.array(json.dumps(doc))
     np.savez(dst, **arrays)
+
+
+def test_a_file_of_format_3_loads_as_one_fidelity(fitted, held_out, tmp_path):
+    """Surrogates saved by 0.5.0 (format 3, before fidelities) load and predict as they did."""
+    fitted.save(tmp_path / "new.npz")
+
+    def as_format_3(doc):
+        doc["format_version"] = 3
+        params = sio.decode(doc["params"], "test")
+        params.pop("fidelity")
+        doc["params"] = sio.encode(params)
+        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_"):
+            doc["fitted"].pop(name)
+
+    _edit_json(tmp_path / "new.npz", tmp_path / "old.npz", as_format_3)
+    back = load(tmp_path / "old.npz")
+    pd.testing.assert_frame_equal(back.predict(held_out), fitted.predict(held_out), check_exact=True)
+    assert back.fidelity is None and back.level_mean_ == {"y": None}
 
 
 def test_archive_naming_other_classes_builds_nothing(fitted, tmp_path):
