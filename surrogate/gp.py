@@ -429,8 +429,8 @@ class GPSurrogate(BaseEstimator):
         """A first point for the multi-fidelity likelihood search, from the levels one by one.
 
         The lowest level is fitted alone; each higher level's weight on it is the regression of
-        that level's (centred) runs on the low fit's mean there, its own variance the residual
-        variance. Joint fits from a default start often stop at a worse optimum that calls the
+        that level's (centred) runs on the low fit's mean there (with a constant and a linear
+        trend beside it), its own variance what the weighted low level leaves. Joint fits from a default start often stop at a worse optimum that calls the
         few expensive runs noise (measured on Forrester's function: 5 of 8 seeds)."""
         codes = X[:, -1].astype(int)
         low = codes == 0
@@ -445,11 +445,18 @@ class GPSurrogate(BaseEstimator):
             gpr.fit(X[low, :-1], yn[low])
             mu = gpr.predict(X[:, :-1])
         scales, variances = [], []
+        n_cont = len(self.bounds_)
         for t in range(1, self._n_fidelities):
-            a, b = mu[codes == t], yn[codes == t]
-            rho = float(a @ b / (a @ a)) if a @ a > 0 else 1.0
+            at = codes == t
+            a, b = mu[at], yn[at]
+            # the weight from a regression that also carries a constant and a linear trend in
+            # the inputs (a trend between levels must not bias it); the level's own variance is
+            # what the weighted low level leaves, trend included
+            H = np.column_stack([a, np.ones(at.sum()), X[at, :n_cont]])
+            coef = np.linalg.lstsq(H, b, rcond=None)[0] if at.sum() > H.shape[1] else [a @ b / max(a @ a, 1e-12)]
+            rho = float(coef[0])
             scales.append(rho if rho > 0 else 1e-2)
-            variances.append(float(max(np.var(b - rho * a), 1e-3)))
+            variances.append(float(max(np.var(b - scales[-1] * a), 1e-3)))
         noise = float(gpr.kernel_.k2.noise_level)
         return {"signal": gpr.kernel_.k1, "scales": scales, "variances": variances,
                 "noise": [noise] * self._n_fidelities}
