@@ -170,9 +170,11 @@ class ConfirmationLoop:
         raise KeyError(f"no group {label!r} (groups: {', '.join(g.label for g in self.groups)})")
 
     # -- ask / tell
-    def ask(self, runs: pd.DataFrame, used: int) -> list[Request]:
+    def ask(self, runs: pd.DataFrame, used: int, left: int | None = None) -> list[Request]:
         """Refit on ``runs`` (``used`` DEM runs spent so far), search, and return the runs
-        to make now; an empty list means the loop has finished (see :attr:`done`)."""
+        to make now; an empty list means the loop has finished (see :attr:`done`). ``left``
+        caps the runs it may still ask for (e.g. what a cost budget pays for) below the run
+        budget's ``budget − used``."""
         if self._asked:
             raise RuntimeError("tell() the results of the previous ask() first")
         self.model = self._fit(runs)
@@ -194,7 +196,7 @@ class ConfirmationLoop:
         if active and self.iteration > self.settings.max_iterations:
             self._stop(active, MAX_ITER)
             return []
-        left = self.settings.budget - used
+        left = self.settings.budget - used if left is None else min(self.settings.budget - used, left)
         requests: list[Request] = []
         for g in active:
             block = [Request(g.group, c.design, self.iteration, g.index, rank, r)

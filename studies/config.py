@@ -29,6 +29,7 @@ __all__ = [
     "DesignSpace",
     "DemSection",
     "DoeSection",
+    "FidelityLevel",
     "SurrogateSection",
     "Constraint",
     "ParetoSection",
@@ -123,6 +124,24 @@ class DoeSection:
 
 
 @dataclass(frozen=True)
+class FidelityLevel:
+    """``[[fidelities]]``: one DEM preset of a multi-fidelity study; the levels cheapest first.
+
+    ``cost`` is one run's cost in core-seconds, as measured and stated by the user: budgets and
+    the report use it, not this host's timings, so the study decides the same on any host.
+    ``doe_n`` is the number of design-of-experiments points per group at this level; it may not
+    grow from one level to the next, and each level's points are a maximin subset of the level
+    below (nested designs: the cheap and expensive runs meet at the same designs). The last
+    level is ``dem.preset``, the one the study answers for: the search predicts there and every
+    confirmation runs there.
+    """
+
+    preset: str
+    cost: float
+    doe_n: int
+
+
+@dataclass(frozen=True)
 class SurrogateSection:
     """``[surrogate]``: outputs to model and extra keyword options for ``GPSurrogate``."""
 
@@ -156,7 +175,8 @@ class OptimiseSection:
     """``[optimise]``: search of the surrogate and the confirm–refit loop.
 
     ``budget`` is the total number of DEM runs of the study (design of experiments
-    included); ``tolerance`` is the largest move of the recommendation, as a fraction of
+    included); ``budget_core_s`` (with ``[[fidelities]]``; 0: none) caps their stated cost in
+    core-seconds as well; ``tolerance`` is the largest move of the recommendation, as a fraction of
     each continuous input's range, that still counts as stable; ``confidence`` is the
     level of the predicted interval a confirmation must fall in.
     """
@@ -171,6 +191,7 @@ class OptimiseSection:
     tolerance: float = 0.02
     confidence: float = 0.95
     budget: int = 40
+    budget_core_s: float = 0.0
     max_iterations: int = 8
     storage: str = ""
     constraints: list[Constraint] = field(default_factory=list)
@@ -214,8 +235,21 @@ class StudyConfig:
     optimise: OptimiseSection = field(default_factory=OptimiseSection)
     execution: ExecutionSection = field(default_factory=ExecutionSection)
     outputs: OutputsSection = field(default_factory=OutputsSection)
+    fidelities: list[FidelityLevel] = field(default_factory=list)
 
     # -- derived values
+    @property
+    def presets(self) -> list[str]:
+        """The DEM presets the study runs, cheapest first (``[dem.preset]`` with one fidelity)."""
+        return [f.preset for f in self.fidelities] or [self.dem.preset]
+
+    def run_cost(self, preset: str) -> float | None:
+        """Stated core-seconds of one run at ``preset`` (None with one fidelity)."""
+        for f in self.fidelities:
+            if f.preset == preset:
+                return f.cost
+        return None
+
     @property
     def doe_seed(self) -> int:
         return self.study.seed if self.doe.seed is None else self.doe.seed
@@ -233,8 +267,14 @@ class StudyConfig:
 
     @property
     def doe_runs(self) -> int:
-        """DEM runs of the design of experiments (all groups, all replicates)."""
-        return self.doe_points_per_group * len(self.design.groups) * self.doe.replicates
+        """DEM runs of the design of experiments (all groups, all replicates, all fidelities)."""
+        points = sum(f.doe_n for f in self.fidelities) if self.fidelities else self.doe_points_per_group
+        return points * len(self.design.groups) * self.doe.replicates
+
+    @property
+    def doe_cost(self) -> float:
+        """Stated core-seconds of the design of experiments (0 with one fidelity)."""
+        return sum(f.doe_n * f.cost for f in self.fidelities) * len(self.design.groups) * self.doe.replicates
 
     def results_dir(self) -> Path:
         return Path(self.outputs.dir) if self.outputs.dir else Path("results") / self.study.name
@@ -615,6 +655,7 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
         tolerance=t.get("tolerance", "float", 0.02, check=_between_open(0, 1)),
         confidence=t.get("confidence", "float", 0.95, check=_between_open(0, 1)),
         budget=t.get("budget", "int", 40, check=_ge(1)),
+        budget_core_s=t.get("budget_core_s", "float", 0.0, check=_ge(0)),
         max_iterations=t.get("max_iterations", "int", 8, check=_ge(1)),
         storage=t.get("storage", "str", "", check=_storage_problem),
         constraints=constraints,
@@ -641,15 +682,27 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
         report=t.get("report", "bool", True),
     )
     t.finish()
+
+    # [[fidelities]]
+    fidelities = _parse_fidelities(data, root, errors, dem, doe, "n" in (data.get("doe") or {}))
+    if fidelities:  # doe.n is the answering level's points (as with one fidelity)
+        doe = dataclasses.replace(doe, n=fidelities[-1].doe_n)
     root.finish()
 
     cfg = StudyConfig(study=study, design=design, dem=dem, doe=doe, surrogate=surrogate,
-                      optimise=optimise, execution=execution, outputs=outputs_s)
+                      optimise=optimise, execution=execution, outputs=outputs_s,
+                      fidelities=fidelities)
     if not errors.items and design.continuous:
         if cfg.optimise.budget < cfg.doe_runs:
             errors.add("optimise.budget",
                        f"must be ≥ the {cfg.doe_runs} runs of the design of experiments "
                        f"(got {cfg.optimise.budget})")
+        if fidelities and 0 < cfg.optimise.budget_core_s < cfg.doe_cost:
+            errors.add("optimise.budget_core_s",
+                       f"must be ≥ the {cfg.doe_cost:g} core-seconds of the design of experiments "
+                       f"(got {cfg.optimise.budget_core_s:g})")
+        if not fidelities and cfg.optimise.budget_core_s:
+            errors.add("optimise.budget_core_s", "needs [[fidelities]] (their stated costs)")
         if cfg.surrogate.options:
             problem = _surrogate_options_problem(cfg.surrogate.options)
             if problem:
@@ -657,6 +710,52 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
     if errors.items:
         raise StudyConfigError(errors.items, source=source)
     return cfg
+
+
+def _parse_fidelities(data: dict[str, Any], root: _Table, errors: _Errors, dem: DemSection,
+                      doe: DoeSection, doe_n_given: bool) -> list[FidelityLevel]:
+    """``[[fidelities]]``: the levels, cheapest first (see :class:`FidelityLevel`)."""
+    raw = data.get("fidelities")
+    root.allowed.append("fidelities")
+    if raw is None or raw == []:  # [] is how to_dict() writes one fidelity
+        return []
+    if not isinstance(raw, list):
+        errors.add("fidelities", "must be an array of tables ([[fidelities]])")
+        return []
+    levels: list[FidelityLevel] = []
+    for i, entry in enumerate(raw):
+        ft = _Table(entry, f"fidelities[{i}]", errors)
+        level = FidelityLevel(preset=ft.get("preset", "str"),
+                              cost=ft.get("cost", "float", check=lambda v: None if v > 0 and math.isfinite(v)
+                                          else "must be a positive number of core-seconds per run"),
+                              doe_n=ft.get("doe_n", "int", check=_ge(1)))
+        ft.finish()
+        if None not in (level.preset, level.cost, level.doe_n):
+            levels.append(level)
+    if len(raw) < 2:
+        errors.add("fidelities", "needs at least two levels, cheapest first (one fidelity is "
+                   "dem.preset alone: remove [[fidelities]])")
+    if len(levels) != len(raw) or len(levels) < 2:
+        return []
+    presets = [f.preset for f in levels]
+    if len(set(presets)) != len(presets):
+        errors.add("fidelities", f"presets must be distinct (got {presets})")
+    if presets[-1] != dem.preset:
+        errors.add(f"fidelities[{len(levels) - 1}].preset",
+                   f"the last (most expensive) level must be dem.preset ({dem.preset!r}), the preset "
+                   f"the study answers for (got {presets[-1]!r})")
+    for i in range(1, len(levels)):
+        if levels[i].doe_n > levels[i - 1].doe_n:
+            errors.add(f"fidelities[{i}].doe_n", f"must be ≤ the {levels[i - 1].doe_n} points of the "
+                       f"level below (each level's points are a subset of the one below; got {levels[i].doe_n})")
+    if doe.method == "grid":
+        errors.add("doe.method", "a grid cannot be nested across fidelities; use lhs or sobol with [[fidelities]]")
+    if doe_n_given and doe.n != levels[-1].doe_n:
+        errors.add("doe.n", f"with [[fidelities]] each level sets its points (fidelities[i].doe_n); "
+                   f"doe.n, if given, must be the last level's {levels[-1].doe_n} (got {doe.n})")
+    if levels[0].doe_n < 2:
+        errors.add("fidelities[0].doe_n", f"must be ≥ 2 (got {levels[0].doe_n})")
+    return levels
 
 
 def _evaluator_problem(spec: str) -> str | None:
@@ -683,14 +782,14 @@ def _storage_problem(url: str) -> str | None:
     return 'must be empty (a journal file in the results directory), "journal:PATH" or a database URL'
 
 
-_RESERVED_SURROGATE_ARGS = {"inputs", "categorical", "outputs", "seed"}
+_RESERVED_SURROGATE_ARGS = {"inputs", "categorical", "outputs", "seed", "fidelity"}
 
 
 def _surrogate_options_problem(options: dict[str, Any]) -> str | None:
     """Check ``surrogate.options`` against GPSurrogate's signature, when it is importable."""
     bad = sorted(set(options) & _RESERVED_SURROGATE_ARGS)
     if bad:
-        return f"{', '.join(bad)} are set from [design]/[surrogate], not in options"
+        return f"{', '.join(bad)} are set from [design]/[surrogate]/[[fidelities]], not in options"
     from surrogate import GPSurrogate  # here, not at the top: sklearn's import is slow and rarely needed
 
     params = inspect.signature(GPSurrogate).parameters

@@ -11,6 +11,7 @@ config gives the same runs and the same numbers.
 """
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
@@ -19,9 +20,10 @@ from scipy.stats import qmc
 
 from studies.config import DesignSpace, DoeSection
 
-__all__ = ["unit_points", "design_points", "run_seed", "derive_seed", "STAGES"]
+__all__ = ["unit_points", "design_points", "fidelity_points", "maximin_subset", "run_seed",
+           "derive_seed", "STAGES"]
 
-STAGES = {"doe": 1, "confirm": 2, "search": 3, "pareto": 4, "surrogate": 5}
+STAGES = {"doe": 1, "confirm": 2, "search": 3, "pareto": 4, "surrogate": 5, "doe-fidelity": 6}
 
 
 def unit_points(method: str, d: int, n: int, seed: int, scramble: bool = True,
@@ -50,6 +52,38 @@ def design_points(design: DesignSpace, doe: DoeSection, seed: int) -> list[dict[
     u = unit_points(doe.method, len(names), doe.n, seed, doe.scramble, levels)
     x = lo + u * (hi - lo)
     return [{k: float(v) for k, v in zip(names, row)} for row in x]
+
+
+def maximin_subset(u: np.ndarray, k: int) -> list[int]:
+    """Indices of ``k`` rows of ``u`` (unit-box points) chosen greedily to spread out: first the
+    row nearest the centre, then each time the row farthest from those chosen. Deterministic."""
+    u = np.asarray(u, dtype=float)
+    chosen = [int(np.argmin(np.sum((u - 0.5) ** 2, axis=1)))]
+    dist = np.sum((u - u[chosen[0]]) ** 2, axis=1)
+    while len(chosen) < min(k, len(u)):
+        nxt = int(np.argmax(dist))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.sum((u - u[nxt]) ** 2, axis=1))
+    return chosen
+
+
+def fidelity_points(design: DesignSpace, doe: DoeSection, seed: int,
+                    sizes: list[int]) -> list[list[dict[str, float]]]:
+    """The design points of each fidelity level, cheapest first, ``sizes[i]`` of them at level i.
+
+    The cheapest level's are a Latin hypercube or Sobol set (as :func:`design_points`); each
+    higher level's are a maximin subset of the level below's, so every expensive design also
+    has a cheap run (the nested designs that a multi-fidelity model learns the levels'
+    relation from)."""
+    levels = [design_points(design, dataclasses.replace(doe, n=sizes[0]), seed)]
+    names = list(design.continuous)
+    lo = np.array([design.continuous[k][0] for k in names])
+    hi = np.array([design.continuous[k][1] for k in names])
+    for n in sizes[1:]:
+        below = levels[-1]
+        u = (np.array([[p[k] for k in names] for p in below]) - lo) / (hi - lo)
+        levels.append([below[i] for i in maximin_subset(u, n)])
+    return levels
 
 
 def run_seed(study_seed: int, stage: str, iteration: int, group: int, point: int,

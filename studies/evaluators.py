@@ -81,6 +81,11 @@ class BumpEvaluator:
     set is not a single point. Missing inputs take the defaults (helical_angle 15 deg,
     loading_mode ejection). Overrides: ``noise``, ``av_noise``, ``sleep`` [s per run],
     ``marker_dir`` (a file is written there per execution, for tests).
+
+    Preset ``"low"`` is a cheap fidelity of the same function, for multi-fidelity tests (as
+    Forrester's pair): :meth:`cheap_truth`, shifted, scaled and with a trend of its own. Its
+    optimum lies elsewhere, so a study on it alone would mislead. Every other preset is the
+    function itself.
     """
 
     version = "analytic-bump-1"
@@ -124,6 +129,16 @@ class BumpEvaluator:
         lr = m["base"] + m["amp"] * math.exp(-0.5 * z)
         av = m["v"] * (0.4 + 0.6 * (helical_angle - 8.0) / 22.0) * (1.2 - 0.5 * barrel_ratio)
         return {"loading_rate": lr, "axial_velocity": av}
+
+    @classmethod
+    def cheap_truth(cls, barrel_ratio: float, helical_angle: float = 15.0,
+                    loading_mode: str = "ejection") -> dict[str, float]:
+        """Noise-free outputs of the cheap level (preset ``"low"``): the function seen 0.1 in
+        Dg/Dy lower and 3° higher, scaled by 0.75, plus a trend 5 (Dg/Dy − 0.6) − 2; its optimum
+        lies at (c + 0.1, h − 3), 7–9 points of loading rate below the true one."""
+        t = cls.truth(barrel_ratio - 0.1, helical_angle + 3.0, loading_mode)
+        return {"loading_rate": 0.75 * t["loading_rate"] + 5.0 * (barrel_ratio - 0.6) - 2.0,
+                "axial_velocity": 0.9 * t["axial_velocity"]}
 
     @classmethod
     def optimum(cls, loading_mode: str, helical_angle: float | None = None) -> dict[str, float]:
@@ -183,6 +198,8 @@ class BumpEvaluator:
             time.sleep(self.sleep)
         self._check_failure(seed, int(p.get("attempt", 0)))
         t = self.truth(float(p["barrel_ratio"]), float(p["helical_angle"]), str(p["loading_mode"]))
+        if self.preset == "low":
+            t = self.cheap_truth(float(p["barrel_ratio"]), float(p["helical_angle"]), str(p["loading_mode"]))
         rng = np.random.default_rng([seed, 0xB0B])
         lr = t["loading_rate"] + self.noise * rng.standard_normal()
         av = t["axial_velocity"] + self.av_noise * rng.standard_normal()

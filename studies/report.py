@@ -248,6 +248,37 @@ def _scale_lines(cfg: StudyConfig, runs: pd.DataFrame) -> list[str]:
     return lines + [""] if lines else []
 
 
+def _doe_points_text(cfg: StudyConfig) -> str:
+    if not cfg.fidelities:
+        return f"{cfg.doe_points_per_group} points"
+    return " + ".join(f"{f.doe_n} `{f.preset}`" for f in cfg.fidelities) + " points (nested)"
+
+
+def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[str]:
+    """The fidelity levels: runs, stated and measured cost, how the model relates them."""
+    if not cfg.fidelities:
+        return []
+    corr = (getattr(model, "fidelity_correlation_", None) or {}).get(cfg.optimise.objective) or {}
+    lines = ["", "### Fidelities", "",
+             f"The surrogate fits every level at once (`fidelity = {{\"preset\": {cfg.presets}}}`) and "
+             f"predicts at `{cfg.dem.preset}`, where every confirmation runs. Correlation: of each "
+             f"level's predicted `{cfg.optimise.objective}` with `{cfg.dem.preset}`'s over the design "
+             "space (1: the same trends up to scale and offset).", "",
+             "| preset | runs | stated cost per run [core-s] | stated cost [core-s] | measured wall time per run [s] | correlation |",
+             "|---|---|---|---|---|---|"]
+    total = 0.0
+    for f in cfg.fidelities:
+        sub = runs[runs["preset"] == f.preset] if len(runs) and "preset" in runs else runs.iloc[0:0]
+        wall = float(sub["wall_time_s"].median()) if len(sub) and "wall_time_s" in sub else float("nan")
+        c = corr.get(f.preset)
+        total += len(sub) * f.cost
+        lines.append(f"| `{f.preset}` | {len(sub)} | {f.cost:g} | {len(sub) * f.cost:g} | {wall:.3g} | "
+                     f"{'—' if c is None else f'{c:.2f}'} |")
+    budget = (f" of the {cfg.optimise.budget_core_s:g} budgeted" if cfg.optimise.budget_core_s else "")
+    lines += ["", f"Stated cost of all runs: {total:g} core-seconds{budget}."]
+    return lines
+
+
 def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                  recs: pd.DataFrame, hist: pd.DataFrame, pareto: pd.DataFrame,
                  status: dict[str, str], manifest: dict[str, Any] | None = None) -> Path:
@@ -273,14 +304,17 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
         f"- evaluator `{cfg.dem.evaluator}`, preset `{cfg.dem.preset}`, "
         f"overrides {json.dumps(cfg.dem.overrides) if cfg.dem.overrides else 'none'}",
         f"- design: {cont}; categorical: {cat}; fixed: {fixed}",
-        f"- design of experiments: {cfg.doe.method}, {cfg.doe_points_per_group} points per group "
+        f"- design of experiments: {cfg.doe.method}, {_doe_points_text(cfg)} per group "
         f"× {len(cfg.design.groups)} groups × {cfg.doe.replicates} replicate(s) = {cfg.doe_runs} runs",
         f"- objective: {cfg.optimise.direction} `{o}` (acquisition `{cfg.optimise.acquisition}`), "
         f"confirmation with {cfg.optimise.replicates} replicate(s); stable when the "
         f"recommendation moves < {cfg.optimise.tolerance:g} of each range and the confirmation "
         f"lies in the {100 * cfg.optimise.confidence:g} % predicted interval",
-        f"- budget {cfg.optimise.budget} DEM runs, at most {cfg.optimise.max_iterations} rounds",
+        f"- budget {cfg.optimise.budget} DEM runs"
+        + (f" and {cfg.optimise.budget_core_s:g} stated core-seconds" if cfg.optimise.budget_core_s else "")
+        + f", at most {cfg.optimise.max_iterations} rounds",
     ]
+    lines += _fidelity_lines(cfg, runs, model)
     if cfg.optimise.constraints:
         cons = "; ".join(f"{c.output} ∈ [{'' if c.min is None else c.min}, "
                          f"{'' if c.max is None else c.max}]" for c in cfg.optimise.constraints)

@@ -51,7 +51,7 @@ from studies import report as _report
 from studies.cache import (RunCache, atomic_write_text, code_version, read_json, run_key,
                            run_result_problem)
 from studies.config import StudyConfig, canonical_json, load_config
-from studies.doe import derive_seed, design_points, run_seed, STAGES
+from studies.doe import derive_seed, design_points, fidelity_points, run_seed, STAGES
 from studies.evaluators import check_available, evaluator_version, is_analytic
 from studies.executors import Executor, Task, make_executor
 from studies.lock import LOCK_FILE, StudyLock
@@ -83,9 +83,10 @@ def default_surrogate_factory(cfg: StudyConfig) -> Any:
         from surrogate import GPSurrogate
     except ImportError as exc:  # pragma: no cover - depends on the checkout
         raise RuntimeError(f"the surrogate package is not available ({exc})") from None
+    fidelity = {"preset": cfg.presets} if cfg.fidelities else None
     return GPSurrogate(inputs=dict(cfg.design.continuous), categorical=dict(cfg.design.categorical),
                        outputs=list(cfg.surrogate.outputs), seed=cfg.surrogate_seed,
-                       **cfg.surrogate.options)
+                       fidelity=fidelity, **cfg.surrogate.options)
 
 
 @dataclass(frozen=True)
@@ -102,10 +103,12 @@ class RunSpec:
     seed: int
     key: str
     config: dict[str, Any]
+    preset: str = ""
 
     def meta(self) -> dict[str, Any]:
         return {"run": self.run, "stage": self.stage, "iteration": self.iteration,
-                "group": self.group, "point": self.point, "replicate": self.replicate}
+                "group": self.group, "point": self.point, "replicate": self.replicate,
+                "preset": self.preset}
 
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -196,10 +199,12 @@ class _Progress:
             self.bar.close()
 
 
-def _run_line(row: dict[str, Any], outputs: list[str], cached: bool) -> str:
-    """One run in one line: stage, group, design, status, wall time, surrogate outputs."""
+def _run_line(row: dict[str, Any], outputs: list[str], cached: bool, show_preset: bool = False) -> str:
+    """One run in one line: stage, group (and preset, with several), design, status, wall
+    time, surrogate outputs."""
     design = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in row["design"].items())
-    head = f"[{row['stage']} {row['group']}] {design}, seed {row['seed']}: {row['status']}"
+    where = f" @{row['preset']}" if show_preset else ""
+    head = f"[{row['stage']} {row['group']}{where}] {design}, seed {row['seed']}: {row['status']}"
     if cached:
         head += " (cached)"
     elif isinstance(row.get("wall_time_s"), (int, float)) and math.isfinite(row["wall_time_s"]):
@@ -258,7 +263,7 @@ class StudyRunner:
         self._phase = "starting"
         self._loop: ConfirmationLoop | None = None
         self._started = _now()
-        self._ev: Any = None
+        self._evs: dict[str, Any] = {}  # one evaluator per preset (fidelity level)
 
     # ------------------------------------------------------------------ the study
     def check_paths(self) -> None:
@@ -297,10 +302,9 @@ class StudyRunner:
         cfg = self.cfg
         self.check_paths()
         # a missing scenario (or bad evaluator options) stops the study before it writes anything
-        ev = check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design,
-                             allow_python=self.allow_python)
-        self._ev = ev
-        self._eval_version = evaluator_version(ev)
+        self._evs = {p: check_available(cfg.dem.evaluator, p, cfg.dem.overrides, cfg.design,
+                                        allow_python=self.allow_python) for p in cfg.presets}
+        self._eval_version = evaluator_version(self._evs[cfg.dem.preset])
         self.out.mkdir(parents=True, exist_ok=True)
         with StudyLock(self.out):
             return self._run_locked(t0)
@@ -331,7 +335,8 @@ class StudyRunner:
                     loop.exclude(g.label, GROUP_FAILED)
             while True:
                 self._phase = f"confirmation round {loop.iteration}"
-                requests = loop.ask(self.runs_frame(ok_only=True), used=len(self.specs))
+                requests = loop.ask(self.runs_frame(ok_only=True), used=len(self.specs),
+                                    left=self._runs_the_cost_budget_allows())
                 storage.flush()
                 self._progress.note(round=f"{loop.iteration}", **{
                     "converged:": ",".join(k for k, v in loop.status().items() if v == "converged")
@@ -365,10 +370,23 @@ class StudyRunner:
             self._progress.close()
 
     # ------------------------------------------------------------------ planning
-    def _base_run_config(self) -> dict[str, Any]:
+    def _base_run_config(self, preset: str) -> dict[str, Any]:
         d = self.cfg.dem
         return {"evaluator": d.evaluator, "evaluator_version": self._eval_version,
-                "preset": d.preset, "overrides": d.overrides}
+                "preset": preset, "overrides": d.overrides}
+
+    def spent_core_s(self) -> float:
+        """Stated core-seconds of the runs planned so far (0 with one fidelity)."""
+        return sum(self.cfg.run_cost(s.preset) or 0.0 for s in self.specs)
+
+    def _runs_the_cost_budget_allows(self) -> int | None:
+        """Runs at the answering preset that ``optimise.budget_core_s`` still pays for (None: no
+        cost budget). Confirmations run at the answering preset only."""
+        cfg = self.cfg
+        if not cfg.fidelities or cfg.optimise.budget_core_s <= 0:
+            return None
+        left = cfg.optimise.budget_core_s - self.spent_core_s()
+        return max(int(math.floor(left / cfg.run_cost(cfg.dem.preset) + 1e-9)), 0)
 
     def _failed_groups(self) -> list[str]:
         """Groups without one successful design-of-experiments run (StudyFailed if all)."""
@@ -389,35 +407,43 @@ class StudyRunner:
                 f"nothing to fit or recommend (first error: {first}); see {self.out / 'runs.csv'}")
         return failed
 
-    def _resolved_run(self, full: dict[str, Any], seed: int) -> dict[str, Any] | None:
+    def _resolved_run(self, full: dict[str, Any], seed: int, preset: str) -> dict[str, Any] | None:
         """The run as the evaluator resolves it (enters the cache key), when it can say."""
-        resolve = getattr(self._ev, "resolved_config", None)
+        resolve = getattr(self._evs.get(preset), "resolved_config", None)
         return resolve({**full, "seed": seed}) if callable(resolve) else None
 
     def _spec(self, stage: str, iteration: int, gi: int, point: int, replicate: int,
-              design: dict[str, Any]) -> RunSpec:
+              design: dict[str, Any], preset: str | None = None) -> RunSpec:
         cfg = self.cfg
-        seed = run_seed(cfg.study.seed, stage, iteration, gi, point, replicate)
+        preset = preset or cfg.dem.preset
+        if preset == cfg.dem.preset:
+            seed = run_seed(cfg.study.seed, stage, iteration, gi, point, replicate)
+        else:  # a cheaper fidelity's design of experiments: its own seeds, by level
+            seed = run_seed(cfg.study.seed, "doe-fidelity", cfg.presets.index(preset), gi, point, replicate)
         full = {**design, **cfg.design.fixed}
-        run_config = {**self._base_run_config(), "design": full, "seed": seed}
-        resolved = self._resolved_run(full, seed)
+        run_config = {**self._base_run_config(preset), "design": full, "seed": seed}
+        resolved = self._resolved_run(full, seed, preset)
         if resolved is not None:
             run_config["resolved"] = resolved
         group = group_label({k: design[k] for k in cfg.design.categorical})
         return RunSpec(run=len(self.specs), stage=stage, iteration=iteration, group=group,
                        point=point, replicate=replicate, design=full, seed=seed,
-                       key=run_key(run_config), config=run_config)
+                       key=run_key(run_config), config=run_config, preset=preset)
 
     def _plan_doe(self) -> list[RunSpec]:
         cfg = self.cfg
-        pts = design_points(cfg.design, cfg.doe, cfg.doe_seed)
+        if cfg.fidelities:
+            levels = fidelity_points(cfg.design, cfg.doe, cfg.doe_seed, [f.doe_n for f in cfg.fidelities])
+        else:
+            levels = [design_points(cfg.design, cfg.doe, cfg.doe_seed)]
         specs = []
-        for gi, group in enumerate(cfg.design.groups):
-            for pi, p in enumerate(pts):
-                for r in range(cfg.doe.replicates):
-                    s = self._spec("doe", 0, gi, pi, r, {**p, **group})
-                    self.specs.append(s)
-                    specs.append(s)
+        for preset, pts in zip(cfg.presets, levels):
+            for gi, group in enumerate(cfg.design.groups):
+                for pi, p in enumerate(pts):
+                    for r in range(cfg.doe.replicates):
+                        s = self._spec("doe", 0, gi, pi, r, {**p, **group}, preset)
+                        self.specs.append(s)
+                        specs.append(s)
         return specs
 
     def _plan_confirmations(self, requests: list[Request]) -> list[RunSpec]:
@@ -455,7 +481,7 @@ class StudyRunner:
             self._write_runs()
         by_key = {s.key: s for s in todo}
         d = self.cfg.dem
-        tasks = [Task(s.key, d.evaluator, d.preset, dict(d.overrides), {**s.design, "seed": s.seed},
+        tasks = [Task(s.key, d.evaluator, s.preset, dict(d.overrides), {**s.design, "seed": s.seed},
                       allow_python=self.allow_python) for s in todo]
         if tasks:
             for task, outcome in self._executor_now().run(tasks):
@@ -511,11 +537,14 @@ class StudyRunner:
 
     def _line(self, s: RunSpec, cached: bool) -> str:
         row = self.records[s.run]
-        return _run_line({**row, "design": s.design}, list(self.cfg.surrogate.outputs), cached)
+        return _run_line({**row, "design": s.design}, list(self.cfg.surrogate.outputs), cached,
+                         show_preset=bool(self.cfg.fidelities))
 
     def _note_best(self) -> None:
         assert self._progress is not None
         df = self.runs_frame(ok_only=True)
+        if len(df) and "preset" in df:  # the best at the preset the study answers for
+            df = df[df["preset"] == self.cfg.dem.preset]
         if not len(df):
             return
         o = self.cfg.optimise.objective
@@ -527,6 +556,8 @@ class StudyRunner:
     def _fit(self, runs: pd.DataFrame) -> Any:
         cfg = self.cfg
         cols = list(cfg.design.continuous) + list(cfg.design.categorical) + list(cfg.surrogate.outputs)
+        if cfg.fidelities:
+            cols.append("preset")
         if not len(runs):
             raise RuntimeError("no successful DEM run to fit the surrogate to "
                                "(see the error column of runs.csv)")
@@ -649,6 +680,10 @@ class StudyRunner:
             "results_hash": cfg.results_hash(),
             "evaluator": cfg.dem.evaluator, "evaluator_version": self._eval_version,
             "analytic_evaluator": is_analytic(cfg.dem.evaluator), "preset": cfg.dem.preset,
+            "fidelities": [{"preset": f.preset, "cost_core_s": f.cost, "doe_n": f.doe_n,
+                            "runs": int((df["preset"] == f.preset).sum()) if len(df) else 0}
+                           for f in cfg.fidelities],
+            "stated_cost_core_s": self.spent_core_s() if cfg.fidelities else None,
             "seeds": {"study": cfg.study.seed, "doe": cfg.doe_seed, "surrogate": cfg.surrogate_seed,
                       "runs": "runs.csv column 'seed' (numpy SeedSequence of study seed, stage, "
                               "iteration, group, point, replicate)"},

@@ -176,7 +176,8 @@ def _validate(args: argparse.Namespace) -> int:
               f"not imported or checked, and `study run` needs {PYTHON_OPT_IN} to run it")
     else:
         try:
-            check_available(cfg.dem.evaluator, cfg.dem.preset, cfg.dem.overrides, cfg.design)
+            for preset in cfg.presets:
+                check_available(cfg.dem.evaluator, preset, cfg.dem.overrides, cfg.design)
         except EvaluatorUnavailable as exc:
             print(f"note: it cannot run here yet: {exc}")
     if cfg.execution.scheduler:
