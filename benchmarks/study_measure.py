@@ -1,6 +1,6 @@
 """Measure: DEM runs to a confirmed recommendation vs a dense grid, on the analytic case.
 
-    python benchmarks/study_measure.py [--seeds 10] [--out results/measure]
+    python benchmarks/study_measure.py [--seeds 10] [--out results/measure] [--indifference MARGIN]
 
 Two cases, both modes, ``analytic:bump`` with 1 % loading-rate noise:
 
@@ -130,7 +130,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--out", type=Path, default=Path("results/measure"))
+    ap.add_argument("--indifference", type=float, default=0.0,
+                    help="optimise.indifference margin [points of loading rate] (0: off)")
     args = ap.parse_args(argv)
+    BASE["optimise"]["indifference"] = args.indifference
     df = measure(args.seeds, args.out)
     args.out.mkdir(parents=True, exist_ok=True)
     df.to_csv(args.out / "measure_runs.csv", index=False)

@@ -5,7 +5,15 @@ mode), and ask for DEM runs (replicates) at the top recommendations; when told t
 outputs, compare them with the prediction. A group is *converged* when, after the refit
 that includes its confirmation, the new recommendation has moved less than ``tolerance``
 (max over inputs of |change| / range) from the confirmed design **and** that confirmation
-lay inside the predicted interval. The confirmed design is then the group's recommendation.
+lay inside the predicted interval. With an ``indifference`` margin δ > 0 (objective units,
+e.g. points of loading rate), a group whose confirmation agreed also converges when the
+refitted surrogate is confident that moving gains less than δ: the predicted gain of the new
+recommendation over the confirmed design, plus ``z_c`` (one-sided, at ``confidence``) times
+its standard deviation (the two designs' covariance included), is below δ. That is an
+equivalence test, not a failed test for a difference: a model that is merely uncertain does
+not stop the loop. It is what a flat response (the loading rate within its run-to-run
+scatter) looks like; following the search's argmax there only spends runs. The confirmed
+design is then the group's recommendation.
 Groups stop otherwise when ``max_iterations`` rounds are spent or the run budget cannot
 pay for another round of replicates.
 
@@ -46,6 +54,7 @@ class LoopSettings:
     top_k: int = 1
     max_iterations: int = 8
     budget: int = 40
+    indifference: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -137,12 +146,19 @@ class ConfirmationLoop:
     def __init__(self, groups: Sequence[Mapping[str, Any]],
                  bounds: Mapping[str, tuple[float, float]], objective: str,
                  settings: LoopSettings, fit: Callable[[pd.DataFrame], Any],
-                 recommend: Callable[[Any, dict[str, Any], int], list[Candidate]]) -> None:
+                 recommend: Callable[[Any, dict[str, Any], int], list[Candidate]],
+                 gain: Callable[[Any, dict[str, Any], dict[str, Any]], tuple[float, float]] | None = None) -> None:
+        """``gain(model, new_point, old_point)`` -> (mean, standard deviation) of the objective's
+        predicted improvement from ``old_point`` to ``new_point`` (direction-aware); needed by
+        ``settings.indifference``."""
         self.bounds = dict(bounds)
         self.objective = objective
         self.settings = settings
         self._fit = fit
         self._recommend = recommend
+        self._gain = gain
+        if settings.indifference > 0 and gain is None:
+            raise ValueError("LoopSettings.indifference needs a gain(model, new, old) callable")
         self.groups = [_Group(i, dict(g)) for i, g in enumerate(groups)]
         self.iteration = 1  # confirmation rounds count from 1 (0 = design of experiments)
         self.model: Any = None
@@ -187,10 +203,19 @@ class ConfirmationLoop:
                      if g.last is not None else math.nan)
             for c in cands:
                 self.history.append(self._history_row(g, c, moved if c is cands[0] else math.nan))
-            if g.last is not None and moved < self.settings.tolerance and g.last.agrees():
-                g.status, g.final = CONVERGED, g.last
-                self.history[-len(cands)]["status"] = CONVERGED
-                continue
+            if g.last is not None and g.last.agrees():
+                row = self.history[-len(cands)]
+                reason = "stable" if moved < self.settings.tolerance else ""
+                if not reason and self.settings.indifference > 0:
+                    mean, sd = self._gain(self.model, {**cands[0].design, **g.group},
+                                          {**g.last.design, **g.group})
+                    row.update(gain=mean, gain_std=sd)
+                    if mean + norm.ppf(self.settings.confidence) * sd < self.settings.indifference:
+                        reason = "indifferent"
+                if reason:
+                    g.status, g.final = CONVERGED, g.last
+                    row.update(status=CONVERGED, reason=reason)
+                    continue
             g.pending = cands
         active = [g for g in self.groups if g.status == ACTIVE]
         if active and self.iteration > self.settings.max_iterations:
@@ -274,7 +299,8 @@ class ConfirmationLoop:
                 "utility": c.utility, "predicted_mean": c.predicted.get(f"{o}_mean", math.nan),
                 "predicted_std": c.predicted.get(f"{o}_std", math.nan),
                 "predicted_pred_std": c.predicted.get(f"{o}_pred_std", math.nan),
-                "moved": moved, "status": ACTIVE}
+                "moved": moved, "gain": math.nan, "gain_std": math.nan, "status": ACTIVE,
+                "reason": ""}
 
     def history_rank(self, g: _Group, c: Candidate) -> int:
         return sum(1 for row in self.history

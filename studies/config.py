@@ -178,7 +178,10 @@ class OptimiseSection:
     included); ``budget_core_s`` (with ``[[fidelities]]``; 0: none) caps their stated cost in
     core-seconds as well; ``tolerance`` is the largest move of the recommendation, as a fraction of
     each continuous input's range, that still counts as stable; ``confidence`` is the
-    level of the predicted interval a confirmation must fall in.
+    level of the predicted interval a confirmation must fall in; with ``indifference`` > 0 (a
+    margin in objective units, e.g. points of loading rate) a group also stops when the
+    surrogate is confident that moving from the confirmed design gains less than that
+    (:mod:`optimise.confirm`).
     """
 
     objective: str = "loading_rate"
@@ -190,6 +193,7 @@ class OptimiseSection:
     replicates: int = 2
     tolerance: float = 0.02
     confidence: float = 0.95
+    indifference: float = 0.0
     budget: int = 40
     budget_core_s: float = 0.0
     max_iterations: int = 8
@@ -654,6 +658,7 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
         replicates=t.get("replicates", "int", 2, check=_ge(1)),
         tolerance=t.get("tolerance", "float", 0.02, check=_between_open(0, 1)),
         confidence=t.get("confidence", "float", 0.95, check=_between_open(0, 1)),
+        indifference=t.get("indifference", "float", 0.0, check=_ge(0)),
         budget=t.get("budget", "int", 40, check=_ge(1)),
         budget_core_s=t.get("budget_core_s", "float", 0.0, check=_ge(0)),
         max_iterations=t.get("max_iterations", "int", 8, check=_ge(1)),

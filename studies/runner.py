@@ -325,10 +325,12 @@ class StudyRunner:
                                     confidence=cfg.optimise.confidence,
                                     replicates=cfg.optimise.replicates, top_k=cfg.optimise.top_k,
                                     max_iterations=cfg.optimise.max_iterations,
-                                    budget=cfg.optimise.budget)
+                                    budget=cfg.optimise.budget,
+                                    indifference=cfg.optimise.indifference)
             loop = ConfirmationLoop(cfg.design.groups, cfg.design.continuous, cfg.optimise.objective,
                                     settings, fit=self._fit,
-                                    recommend=lambda m, g, it: self._recommend(m, g, it, storage))
+                                    recommend=lambda m, g, it: self._recommend(m, g, it, storage),
+                                    gain=self._gain)
             self._loop = loop
             for g in loop.groups:
                 if g.label in failed_groups:
@@ -566,6 +568,16 @@ class StudyRunner:
         assert self._progress is not None
         self._progress.note(surrogate=f"n={len(data)} {_q2_text(model, cfg.optimise.objective)}")
         return model
+
+    def _gain(self, model: Any, new: dict[str, Any], old: dict[str, Any]) -> tuple[float, float]:
+        """Predicted improvement of the objective from ``old`` to ``new`` (direction-aware) and
+        its standard deviation, from the surrogate's joint latent covariance."""
+        cols = list(self.cfg.design.continuous) + list(self.cfg.design.categorical)
+        frame = pd.DataFrame([{k: p[k] for k in cols} for p in (new, old)])
+        mean, cov = model.predict_cov(frame, self.cfg.optimise.objective, out_of_bounds="ignore")
+        sign = 1.0 if self.cfg.optimise.direction == "maximize" else -1.0
+        var = cov[0, 0] + cov[1, 1] - 2.0 * cov[0, 1]
+        return float(sign * (mean[0] - mean[1])), float(math.sqrt(max(var, 0.0)))
 
     def _incumbent(self, model: Any, group: dict[str, Any]) -> float | None:
         """Best predicted objective mean at the group's observed designs (for EI)."""

@@ -288,9 +288,12 @@ class GPSurrogate(BaseEstimator):
                         stacklevel=2,
                     )
             offset = self._level_offsets(out, X, y)
-            mean = float(y.mean()) if offset is None else offset[-1]
-            row_mean = mean if offset is None else np.asarray(offset)[X[:, -1].astype(int)]
-            scale = float((y - row_mean).std())
+            if offset is None:
+                mean, scale = float(y.mean()), float(y.std())
+                row_mean = mean
+            else:
+                mean, row_mean = offset[-1], np.asarray(offset)[X[:, -1].astype(int)]
+                scale = float((y - row_mean).std())
             yn = (y - row_mean) / scale
             kernel = build_kernel(
                 len(self.bounds_),
@@ -544,6 +547,23 @@ class GPSurrogate(BaseEstimator):
             m, s, p = self._latent(out, X)
             cols[f"{out}_mean"], cols[f"{out}_std"], cols[f"{out}_pred_std"] = m, s, p
         return pd.DataFrame(cols, index=df.index)
+
+    def predict_cov(self, data, output: str, out_of_bounds: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Latent mean and covariance of ``output`` at the rows of ``data`` (output units; the
+        covariance scaled as ``<output>_std`` is, by the interval calibration), e.g. to ask
+        whether one design is predicted better than another beyond the model's uncertainty."""
+        if output not in getattr(self, "outputs_", []):
+            raise ValueError(f"output {output!r} is not modelled; outputs are {getattr(self, 'outputs_', [])}")
+        df, X = self._prepare(data, out_of_bounds)
+        gpr = self.estimators_[output]
+        k = gpr.kernel_
+        with _blas_limit(len(gpr.X_train_)):
+            Ks = k.k1(X, gpr.X_train_)
+            V = solve_triangular(gpr.L_, Ks.T, lower=True, check_finite=False)
+            cov = k.k1(X) - V.T @ V
+        mean = self._latent(output, X)[0]
+        scale = self.y_scale_[output] * self.interval_scale_[output]
+        return mean, cov * scale ** 2
 
     def score(self, data, y=None, output: str | None = None) -> float:
         """Q² of the latent mean against the output columns of ``data``.

@@ -110,3 +110,44 @@ def test_top_k_and_budget_trimming() -> None:
     loop.tell([(r, {"y": 10.0}) for r in reqs])
     assert len(loop.confirmations) == 4
     assert loop.ask(pd.DataFrame(), used=18) == [] and loop.done
+
+
+def _wandering(gain_mean: float, gain_sd: float, margin: float):
+    """Group a's recommendation jumps across the range every round; gain() is scripted."""
+    s = Scripted({"a": [0.1, 0.9] * 5, "b": [0.5]})
+    calls = []
+
+    def gain(model, new, old):  # noqa: ANN001
+        calls.append((new["x"], old["x"], new["mode"]))
+        return gain_mean, gain_sd
+
+    loop = ConfirmationLoop(GROUPS, BOUNDS, "y", LoopSettings(replicates=1, max_iterations=5,
+                                                               budget=1000, indifference=margin),
+                            s.fit, s.recommend, gain=gain)
+    sizes = drive(loop, lambda r: 10.0)  # every confirmation agrees
+    return loop, sizes, calls
+
+
+def test_indifference_stops_a_wandering_group_once_the_gain_is_surely_small() -> None:
+    loop, sizes, calls = _wandering(gain_mean=0.2, gain_sd=0.3, margin=1.0)  # 0.2 + 1.645·0.3 < 1
+    assert loop.status()["a"] == "converged"
+    assert loop.final()["a"].design == {"x": 0.1} and loop.final()["a"].iteration == 1
+    assert calls == [(0.9, 0.1, "a")]  # asked once, for the group that moved; b was stable
+    h = loop.history_frame()
+    row = h[(h.group == "a") & (h.status == "converged")].iloc[0]
+    assert row["reason"] == "indifferent" and row["gain"] == 0.2 and row["gain_std"] == 0.3
+    assert h[(h.group == "b") & (h.status == "converged")].iloc[0]["reason"] == "stable"
+
+
+def test_an_uncertain_model_does_not_stop_the_loop() -> None:
+    # a small predicted gain with a large uncertainty is not evidence of a flat response
+    loop, sizes, calls = _wandering(gain_mean=0.2, gain_sd=2.0, margin=1.0)
+    assert loop.status()["a"] == "max iterations" and len(calls) == 5  # asked every round
+
+
+def test_without_a_margin_the_gain_is_never_asked() -> None:
+    loop, sizes, calls = _wandering(gain_mean=0.0, gain_sd=0.0, margin=0.0)
+    assert loop.status()["a"] == "max iterations" and calls == []
+    with pytest.raises(ValueError, match="indifference needs a gain"):
+        ConfirmationLoop(GROUPS, BOUNDS, "y", LoopSettings(indifference=1.0), lambda r: None,
+                         lambda m, g, i: [])

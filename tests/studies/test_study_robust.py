@@ -287,9 +287,10 @@ def test_cache_key_hashes_the_resolved_config(tmp_path: Path) -> None:
 
     runner = StudyRunner(parse_config(tiny()), tmp_path / "k", progress=False)
     design = {"barrel_ratio": 0.5, "loading_mode": "ejection"}
-    runner._ev = Ev(0.30)
+    preset = runner.cfg.dem.preset
+    runner._evs = {preset: Ev(0.30)}
     a = runner._spec("doe", 0, 0, 0, 0, design)
-    runner._ev = Ev(0.31)
+    runner._evs = {preset: Ev(0.31)}
     b = runner._spec("doe", 0, 0, 0, 0, design)
     assert a.seed == b.seed and a.key != b.key and a.config["resolved"]["vane_diameter"] == 0.30
 

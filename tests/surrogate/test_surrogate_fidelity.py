@@ -127,3 +127,19 @@ def test_runs_of_an_unknown_fidelity_or_without_the_column_are_refused():
     fitted = _model(fidelity=FID).fit(runs)
     with pytest.raises(ValueError, match="unknown value"):
         fitted.predict(X_TEST.assign(fidelity="paper"))
+
+
+def test_predict_cov_is_the_joint_of_predict(fitted, held_out):
+    """The latent covariance's diagonal is ``<output>_std``²; nearby designs correlate."""
+    rows = held_out.iloc[:5]
+    mean, cov = fitted.predict_cov(rows, "y")
+    p = fitted.predict(rows)
+    np.testing.assert_allclose(mean, p["y_mean"].to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), p["y_std"].to_numpy(), rtol=1e-6)
+    np.testing.assert_allclose(cov, cov.T, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(cov) > -1e-9)
+    twins = pd.concat([rows.iloc[[0]], rows.iloc[[0]].assign(barrel_ratio=rows.iloc[0]["barrel_ratio"] + 1e-4)])
+    _, c2 = fitted.predict_cov(twins, "y")
+    assert c2[0, 1] / np.sqrt(c2[0, 0] * c2[1, 1]) > 0.99
+    with pytest.raises(ValueError, match="not modelled"):
+        fitted.predict_cov(rows, "z")
