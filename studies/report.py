@@ -327,8 +327,13 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
     lines += ["", "### Recommendations (`recommendations.csv`)", "",
               f"Predicted = the surrogate that proposed the design (mean ± latent std); "
               f"interval = {100 * cfg.optimise.confidence:g} % interval for the mean of the "
-              f"confirmation runs; confirmed = DEM mean ± std over the replicates.", ""]
-    cols = ["group", "status", *cfg.design.continuous, "iteration", "predicted_mean",
+              f"confirmation runs; confirmed = DEM mean ± std over the replicates."
+              + (f" converged_by: *stable* = the new recommendation moved < {cfg.optimise.tolerance:g} of "
+                 f"each range; *indifferent* = the surrogate is {100 * cfg.optimise.confidence:g} % sure "
+                 f"that moving gains less than {cfg.optimise.indifference:g} (`optimise.indifference`, "
+                 f"`{o}` units): the response is flat there within that margin."
+                 if cfg.optimise.indifference > 0 else ""), ""]
+    cols = ["group", "status", "converged_by", *cfg.design.continuous, "iteration", "predicted_mean",
             "predicted_std", "interval_lo", "interval_hi", "confirmed_mean", "confirmed_std",
             "confirmed_n", "agreement"]
     lines.append(markdown_table(recs, cols))

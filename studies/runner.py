@@ -754,6 +754,9 @@ def _recommendations(cfg: StudyConfig, loop: ConfirmationLoop, model: Any) -> pd
         label = group_label(group)
         c = finals[label]
         row: dict[str, Any] = {"group": label, **group, "status": status[label]}
+        reasons = [h.get("reason", "") for h in loop.history
+                   if h["group"] == label and h["status"] == "converged"]
+        row["converged_by"] = reasons[-1] if reasons else ""
         if c is None:
             rows.append(row)
             continue
