@@ -30,8 +30,14 @@ def _blas_limit(n: int):
     return threadpool_limits(1, user_api="blas") if n < SINGLE_THREAD_BELOW else contextlib.nullcontext()
 
 
+PRIOR_MEANS = ("constant", "screw_conveyor", "auto")
+"""Prior means of :class:`GPSurrogate` (see its ``prior_mean`` parameter)."""
+
 INTERVAL_CALIBRATIONS = ("t", "cv", "none")
 """Interval calibrations of :class:`GPSurrogate` (the first is the default)."""
+
+SCREW_INPUTS = ("barrel_ratio", "helical_angle")
+"""The inputs the screw-conveyor prior mean is a function of (Dg/Dy, degrees)."""
 
 DEFAULT_TREATMENT = "exchangeable"
 """Default categorical treatment, chosen by cross-validation (see the package docstring)."""
@@ -74,6 +80,15 @@ class GPSurrogate(BaseEstimator):
         by the factor (>= 1) that makes the held-out design means of a 5-fold refit
         consistent (:func:`surrogate.validation.consistency_scale`; 6 fits instead of 1, more
         conservative with few designs). ``"none"``: the plain GP interval.
+    prior_mean : {"constant", "screw_conveyor", "auto"}
+        ``"constant"`` (default): the GP's mean is the data's mean. ``"screw_conveyor"``: a
+        linear trend in the screw conveyor's fill, ``log ψ`` with ψ ∝ 1 / ((1 − (Dg/Dy)²) tan α)
+        (the throughput ψ = 4·D·B·v·k_s / [π (Dy² − Dg²) · π Dy tan α · n] of a helical
+        conveyor at fixed drum, haulage and speed), its slope learned per categorical level
+        (correlated by a learned ρ) as part of the kernel, so its uncertainty is in every
+        interval. Needs the inputs ``barrel_ratio`` (Dg/Dy) and ``helical_angle`` (degrees).
+        ``"auto"``: per output, whichever of the two has the higher leave-one-design-out Q²
+        within each loading mode (averaged over the modes; both are in ``prior_q2_``).
     fidelity : mapping {column: levels} or None
         Runs of several fidelities (e.g. ``{"preset": ["smoke", "lab", "paper"]}``, levels
         cheapest first) in one model: the fidelity is an input of the GP, the correlation
@@ -94,6 +109,8 @@ class GPSurrogate(BaseEstimator):
     interval_scale_
         Per output: the factor applied to the latent standard deviation (1 with
         ``interval_calibration="none"``).
+    prior_mean_, prior_q2_
+        Per output: the prior mean used, and the leave-one-design-out Q² of each one fitted.
     fidelity_correlation_, fidelity_noise_std_
         Per output and fidelity level: the correlation, over the design box, of its predicted
         mean with the highest level's (1: the same trends up to scale and offset), and the noise
@@ -123,6 +140,7 @@ class GPSurrogate(BaseEstimator):
         cv: str = "design",
         interval_calibration: str = INTERVAL_CALIBRATIONS[0],
         fidelity: Mapping[str, Sequence] | None = None,
+        prior_mean: str = PRIOR_MEANS[0],
     ):
         self.inputs = inputs
         self.categorical = categorical
@@ -137,6 +155,7 @@ class GPSurrogate(BaseEstimator):
         self.cv = cv
         self.interval_calibration = interval_calibration
         self.fidelity = fidelity
+        self.prior_mean = prior_mean
 
     # ------------------------------------------------------------------ parameters
     def _check_params(self) -> None:
@@ -150,6 +169,7 @@ class GPSurrogate(BaseEstimator):
         choice("out_of_bounds", ("warn", "error", "ignore"))
         choice("cv", ("design", "row"))
         choice("interval_calibration", INTERVAL_CALIBRATIONS)
+        choice("prior_mean", PRIOR_MEANS)
         if not isinstance(self.n_restarts, (int, np.integer)) or self.n_restarts < 0:
             raise ValueError(f"n_restarts must be an integer >= 0, got {self.n_restarts!r}")
         if self.seed is not None and not isinstance(self.seed, (int, np.integer)):
@@ -215,6 +235,17 @@ class GPSurrogate(BaseEstimator):
         if fidelity is not None:
             _data.require_columns(df, [fidelity[0]], "the fidelity")
             _data.category_codes(df, fidelity[0], fidelity[1], "fidelity")
+        if self.prior_mean != "constant":
+            missing = [n for n in SCREW_INPUTS if n not in bounds]
+            if missing:
+                raise ValueError(f"prior_mean={self.prior_mean!r} needs the continuous inputs "
+                                 f"{list(SCREW_INPUTS)} (Dg/Dy and the helical angle in degrees); "
+                                 f"{missing} are not inputs ({list(bounds)})")
+            lo = {n: bounds[n][0] for n in SCREW_INPUTS}
+            hi = {n: bounds[n][1] for n in SCREW_INPUTS}
+            if not (0 < lo["barrel_ratio"] and hi["barrel_ratio"] < 1 and 0 < lo["helical_angle"] and hi["helical_angle"] < 90):
+                raise ValueError("prior_mean: barrel_ratio must lie in (0, 1) and helical_angle in (0, 90) "
+                                 f"degrees, got bounds {bounds['barrel_ratio']} and {bounds['helical_angle']}")
         self.bounds_ = bounds
         self.categories_ = categories
         self.outputs_ = outputs
@@ -226,7 +257,22 @@ class GPSurrogate(BaseEstimator):
         return self.treatment == "onehot"
 
     def _encode(self, df: pd.DataFrame) -> np.ndarray:
-        return _data.encode(df, self.bounds_, self.categories_, self._onehot, self.fidelity_)
+        X = _data.encode(df, self.bounds_, self.categories_, self._onehot, self.fidelity_)
+        if self.prior_mean == "constant":
+            return X
+        return np.column_stack([X, self._screw_feature(df)])
+
+    def _screw_feature(self, df: pd.DataFrame) -> np.ndarray:
+        """``log ψ`` of the screw conveyor, up to a constant, scaled to the design box (0 at the
+        box's lowest fill, 1 at its highest), so the trend's slope is in data units per box."""
+        def log_fill(r, a):
+            return -np.log((1.0 - np.asarray(r, float) ** 2) * np.tan(np.radians(np.asarray(a, float))))
+
+        (r0, r1), (a0, a1) = self.bounds_["barrel_ratio"], self.bounds_["helical_angle"]
+        f = log_fill(_data.numeric_column(df, "barrel_ratio", "input"),
+                     _data.numeric_column(df, "helical_angle", "input"))
+        f_lo, f_hi = log_fill(r0, a1), log_fill(r1, a0)
+        return (f - f_lo) / (f_hi - f_lo)
 
     def fit(self, runs, y=None) -> GPSurrogate:
         """Fit one GP per output to ``runs`` (a DataFrame, one row per DEM run); returns self.
@@ -248,6 +294,7 @@ class GPSurrogate(BaseEstimator):
         self.y_mean_, self.y_scale_, self.log_marginal_likelihood_, self.level_mean_ = {}, {}, {}, {}
         self.mode_correlation_, self.train_index_, self.fit_warnings_ = {}, {}, {}
         self.interval_scale_, self.fidelity_correlation_, self.fidelity_noise_std_ = {}, {}, {}
+        self.prior_mean_, self.prior_q2_ = {}, {}
         loo_parts = []
         for i, out in enumerate(self.outputs_):
             y_all = _data.numeric_column(df, out, "output", allow_nan=True)
@@ -295,26 +342,36 @@ class GPSurrogate(BaseEstimator):
                 mean, row_mean = offset[-1], np.asarray(offset)[X[:, -1].astype(int)]
                 scale = float((y - row_mean).std())
             yn = (y - row_mean) / scale
-            kernel = build_kernel(
-                len(self.bounds_),
-                levels,
-                self.treatment,
-                length_scale_bounds=tuple(self.length_scale_bounds),
-                noise_bounds=tuple(self.noise_bounds),
-                fidelities=self._n_fidelities,
-                start=self._fidelity_start(X, yn, levels, i) if self._n_fidelities > 1 else None,
-            )
-            gpr = GaussianProcessRegressor(
-                kernel=kernel,
-                alpha=1e-10,
-                normalize_y=False,
-                n_restarts_optimizer=int(self.n_restarts),
-                random_state=None if self.seed is None else int(self.seed) + i,
-            )
-            with warnings.catch_warnings(record=True) as caught, _blas_limit(n):
-                warnings.simplefilter("always", ConvergenceWarning)
-                gpr.fit(X, yn)
-                m, v = leave_group_out(gpr.L_, yn, groups)
+            start = self._fidelity_start(X, yn, levels, i) if self._n_fidelities > 1 else None
+            priors = {"auto": ["constant", "screw_conveyor"]}.get(self.prior_mean, [self.prior_mean])
+            fits = {}
+            for prior in priors:
+                kernel = build_kernel(
+                    len(self.bounds_),
+                    levels,
+                    self.treatment,
+                    length_scale_bounds=tuple(self.length_scale_bounds),
+                    noise_bounds=tuple(self.noise_bounds),
+                    fidelities=self._n_fidelities,
+                    start=start,
+                    trend_column=X.shape[1] - 1 if prior == "screw_conveyor" else None,
+                )
+                gpr = GaussianProcessRegressor(
+                    kernel=kernel,
+                    alpha=1e-10,
+                    normalize_y=False,
+                    n_restarts_optimizer=int(self.n_restarts),
+                    random_state=None if self.seed is None else int(self.seed) + i,
+                )
+                with warnings.catch_warnings(record=True) as caught, _blas_limit(n):
+                    warnings.simplefilter("always", ConvergenceWarning)
+                    gpr.fit(X, yn)
+                    m, v = leave_group_out(gpr.L_, yn, groups)
+                fits[prior] = (gpr, m, v, caught, self._selection_q2(sub, y, m * scale + row_mean))
+            chosen = max(fits, key=lambda pr: fits[pr][4]) if len(fits) > 1 else priors[0]
+            gpr, m, v, caught, _ = fits[chosen]
+            self.prior_mean_[out] = chosen
+            self.prior_q2_[out] = {pr: float(f[4]) for pr, f in fits.items()}
             self.fit_warnings_[out] = [str(w.message) for w in caught if issubclass(w.category, ConvergenceWarning)]
             for w in caught:
                 if not issubclass(w.category, ConvergenceWarning):
@@ -411,6 +468,20 @@ class GPSurrogate(BaseEstimator):
         C = K / np.outer(d, d)
         off = C[~np.eye(len(levels), dtype=bool)]
         return float(off.mean())
+
+    def _selection_q2(self, sub: pd.DataFrame, y: np.ndarray, loo: np.ndarray) -> float:
+        """Leave-one-design-out Q² that chooses the prior mean: within each level of the first
+        categorical (the mode gap would dominate a pooled Q²), averaged; at the highest
+        fidelity when there are several."""
+        keep = np.ones(len(y), dtype=bool)
+        if self.fidelity_ and self._n_fidelities > 1:
+            keep = (sub[self.fidelity_[0]] == self.fidelity_[1][-1]).to_numpy()
+        if not self.categories_:
+            return q2(y[keep], loo[keep])
+        col = sub[next(iter(self.categories_))].to_numpy()
+        values = [q2(y[keep & (col == lev)], loo[keep & (col == lev)]) for lev in pd.unique(col[keep])]
+        values = [v for v in values if np.isfinite(v)]
+        return float(np.mean(values)) if values else q2(y[keep], loo[keep])
 
     def _level_offsets(self, out: str, X: np.ndarray, y: np.ndarray) -> list[float] | None:
         """Per fidelity level, the mean of its runs (None with one fidelity).
@@ -695,7 +766,7 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
         fitted.setdefault("interval_scale_", _io.encode({out: 1.0 for out in doc.get("outputs") or []}))
     if doc.get("format_version", 0) <= 3:
         # saved before fidelities (0.5.0 and earlier): one fidelity
-        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_"):
+        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_", "prior_mean_", "prior_q2_"):
             fitted.setdefault(name, _io.encode({out: None for out in doc.get("outputs") or []}))
     try:
         model = cls(**params)
@@ -716,7 +787,7 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
     model.estimators_, model.kernels_, model.train_index_ = {}, {}, {}
     model.fidelity_ = model._parse_fidelity()
     width = design_width(len(model.bounds_), [len(v) for v in model.categories_.values()],
-                         model.treatment, model._n_fidelities)
+                         model.treatment, model._n_fidelities) + (model.prior_mean != "constant")
     for out in model.outputs_:
         g = gps.get(out)
         if not isinstance(g, dict) or not isinstance(g.get("index"), int):

@@ -348,7 +348,7 @@ def frame_from_arrays(spec: Any, prefix: str, arrays, where: str) -> pd.DataFram
 
 FITTED_SCALARS = ("y_mean_", "y_scale_", "noise_std_", "signal_std_", "log_marginal_likelihood_",
                    "mode_correlation_", "fit_warnings_", "interval_scale_", "fidelity_correlation_",
-                   "fidelity_noise_std_", "level_mean_")
+                   "fidelity_noise_std_", "level_mean_", "prior_mean_", "prior_q2_")
 
 
 def _payload(model) -> tuple[dict, dict[str, np.ndarray]]:

@@ -35,6 +35,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from sklearn.gaussian_process.kernels import (
     ConstantKernel,
+    DotProduct,
     Hyperparameter,
     Kernel,
     Matern,
@@ -308,6 +309,7 @@ def build_kernel(
     noise_bounds: tuple[float, float] = (1e-8, 2.0),
     fidelities: int = 1,
     start: Mapping | None = None,
+    trend_column: int | None = None,
 ) -> Sum:
     """Return ``signal + noise`` for the design matrix layout of :func:`design_width`.
 
@@ -315,6 +317,10 @@ def build_kernel(
     number of fidelity levels (the last column of the design matrix when > 1). Length scales
     are in unit-box units; variances and noise in units of the normalised target (variance
     1). The result is always a ``Sum`` whose ``k1`` is the signal and ``k2`` the noise.
+
+    ``trend_column`` adds a linear trend in that column to the signal (a prior mean with a
+    learned slope, marginalised: ``s² x x′``), its slope correlated across the levels of each
+    categorical by a learned ρ (shared with no categorical, or with ``onehot``).
 
     ``start`` (several fidelities only) sets the first point of the hyper-parameter search:
     ``signal`` (a fitted signal kernel of the lowest level, used as its component), ``scales``
@@ -324,6 +330,15 @@ def build_kernel(
     if treatment not in TREATMENTS:
         raise ValueError(f"treatment must be one of {list(TREATMENTS)}, got {treatment!r}")
     noise_start = float(np.clip(0.1, *noise_bounds))
+    if trend_column is not None:
+        base = build_kernel(n_continuous, levels, treatment, length_scale_bounds=length_scale_bounds,
+                            variance_bounds=variance_bounds, noise_bounds=noise_bounds,
+                            fidelities=fidelities, start=start)
+        trend: Kernel = Projected(DotProduct(sigma_0=0.0, sigma_0_bounds="fixed"), [trend_column], "trend")
+        if treatment != "onehot":
+            for j in range(len(levels)):
+                trend = Product(trend, CategoricalKernel(n_continuous + j))
+        return Sum(Sum(base.k1, _amplitude(variance_bounds, 0.3) * trend), base.k2)
     if fidelities <= 1:
         return Sum(_signal(n_continuous, levels, treatment, length_scale_bounds, variance_bounds),
                    WhiteKernel(noise_start, noise_level_bounds=noise_bounds))
