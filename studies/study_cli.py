@@ -185,4 +185,9 @@ def _validate(args: argparse.Namespace) -> int:
               "to that Dask scheduler and accept its results (pickles): only for schedulers you trust")
     print(f"{args.study}: valid; {cfg.doe_runs} design-of-experiments runs, budget "
           f"{cfg.optimise.budget}, evaluator {cfg.dem.evaluator}")
+    if cfg.fidelities:
+        levels = " + ".join(f"{f.preset} ({f.doe_n} points × {f.cost:g} core-s)" for f in cfg.fidelities)
+        budget = f", budget {cfg.optimise.budget_core_s:g} core-s" if cfg.optimise.budget_core_s else ""
+        print(f"fidelities: {levels} per group; design of experiments {cfg.doe_cost:g} stated core-s"
+              f"{budget}; confirmations at {cfg.dem.preset}")
     return 0
