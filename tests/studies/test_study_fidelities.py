@@ -157,3 +157,10 @@ def test_a_one_fidelity_config_round_trips() -> None:
     cfg = parse_config(d)
     assert cfg.fidelities == [] and cfg.presets == ["smoke"] and cfg.to_dict()["fidelities"] == []
     assert parse_config(cfg.to_dict()) == cfg
+
+
+def test_validate_states_the_levels_and_their_cost(capsys) -> None:
+    assert drumopt(["study", "validate", str(STUDY)]) == 0
+    out = capsys.readouterr().out
+    assert "fidelities: low (12 points × 1 core-s) + high (6 points × 10 core-s) per group" in out
+    assert "design of experiments 144 stated core-s, budget 300 core-s; confirmations at high" in out
