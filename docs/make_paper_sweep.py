@@ -63,8 +63,10 @@ def main() -> None:
         if other is not None:
             o = other[other["loading_mode"] == mode].sort_values("barrel_ratio")
             if len(o):
-                axes[0].plot(o["barrel_ratio"], o["loading_rate"], "s--", color=colour, mfc="none",
-                             label=f"{mode}, {other_name}")
+                oerr = np.vstack([o["loading_rate"] - o["loading_rate_interval.0"],
+                                  o["loading_rate_interval.1"] - o["loading_rate"]])
+                axes[0].errorbar(o["barrel_ratio"] + 0.008, o["loading_rate"], yerr=oerr, fmt="s--",
+                                 color=colour, mfc="none", capsize=3, label=f"{mode}, {other_name}")
                 axes[1].plot(o["barrel_ratio"], o["axial_velocity"], "s--", color=colour, mfc="none",
                              label=f"{mode}, {other_name}")
     axes[0].set_ylabel("loading rate [%] (95 % interval of each run)")
