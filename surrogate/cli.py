@@ -58,6 +58,18 @@ def parse_categorical_spec(specs: list[str] | None) -> dict[str, list[str] | Non
     return out
 
 
+def parse_fidelity_spec(spec: str | None) -> dict[str, list[str]] | None:
+    """``"preset=smoke,paper"`` -> ``{"preset": ["smoke", "paper"]}`` (None: one fidelity)."""
+    if spec is None:
+        return None
+    name, sep, levels = spec.partition("=")
+    values = [v.strip() for v in levels.split(",") if v.strip()]
+    if not sep or not name.strip() or len(values) < 2:
+        raise ValueError(f"--fidelity: {spec!r} must look like column=cheap,...,expensive "
+                         "(e.g. preset=smoke,paper), with at least two levels")
+    return {name.strip(): values}
+
+
 def _fit(args: argparse.Namespace) -> int:
     from .gp import GPSurrogate
     from .io import check_save_target
@@ -74,6 +86,8 @@ def _fit(args: argparse.Namespace) -> int:
         n_restarts=args.restarts,
         missing="drop" if args.drop_missing else "error",
         out_of_bounds=args.out_of_bounds,
+        prior_mean=args.prior_mean,
+        fidelity=parse_fidelity_spec(args.fidelity),
     )
     try:
         model.fit(runs)
@@ -174,7 +188,7 @@ def _show(args: argparse.Namespace) -> int:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``drumopt surrogate`` with ``fit``, ``query`` and ``show``."""
-    from .gp import DEFAULT_TREATMENT, INTERVAL_CALIBRATIONS
+    from .gp import DEFAULT_TREATMENT, INTERVAL_CALIBRATIONS, PRIOR_MEANS
     from .kernels import TREATMENTS
 
     parser = subparsers.add_parser("surrogate", help="fit, query and inspect GP surrogates",
@@ -199,6 +213,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     fit.add_argument("--interval-calibration", choices=INTERVAL_CALIBRATIONS, default=INTERVAL_CALIBRATIONS[0],
                      help="widening of the interval of the mean for few designs: t (Student-t, default), "
                           "cv (5-fold refit), none (docs/surrogate.md)")
+    fit.add_argument("--prior-mean", choices=PRIOR_MEANS, default=PRIOR_MEANS[0],
+                     help="constant (default), screw_conveyor (a trend in the screw conveyor's fill; needs "
+                          "barrel_ratio and helical_angle), auto (the one that cross-validates better)")
+    fit.add_argument("--fidelity", metavar="SPEC", default=None,
+                     help="runs of several fidelities: column=level,level,... cheapest first "
+                          "(e.g. preset=smoke,paper); predictions at the last")
     fit.add_argument("--drop-missing", action="store_true",
                      help="drop rows with a missing output value (for that output) instead of failing")
     fit.add_argument("--out-of-bounds", choices=["warn", "error", "ignore"], default="warn",

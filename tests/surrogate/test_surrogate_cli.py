@@ -108,3 +108,24 @@ def test_drumopt_entry_point(saved, capsys):
     assert "coverage_95" in capsys.readouterr().out
     assert main(["surrogate", "query", str(saved / "nothing"), "--barrel-ratio", "0.5"]) == 2
     assert "no saved surrogate" in capsys.readouterr().err
+
+
+def test_fit_with_fidelities_and_a_prior_mean(saved, tmp_path, capsys):
+    from surrogate.synthetic import forrester_runs
+
+    forrester_runs().to_csv(tmp_path / "f.csv", index=False)
+    assert run(["surrogate", "fit", str(tmp_path / "f.csv"), "--out", str(tmp_path / "f"),
+                "--inputs", "x=0:1", "--categorical", "none", "--outputs", "y",
+                "--fidelity", "fidelity=low,high"]) == 0
+    m = load(tmp_path / "f")
+    assert m.fidelity_ == ("fidelity", ["low", "high"])
+    capsys.readouterr()
+    assert run(["surrogate", "query", str(tmp_path / "f"), "--x", "0.757", "--format", "json"]) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["y_mean"] == pytest.approx(-6.02, abs=0.5)  # Forrester's optimum, at the high level
+    with pytest.raises(ValueError, match="--fidelity: 'preset' must look like column=cheap"):
+        run(["surrogate", "fit", str(tmp_path / "f.csv"), "--out", str(tmp_path / "g"),
+             "--inputs", "x=0:1", "--categorical", "none", "--outputs", "y", "--fidelity", "preset"])
+    assert run(["surrogate", "fit", str(saved / "runs.csv"), "--out", str(tmp_path / "p"),
+                "--restarts", "0", "--prior-mean", "auto"]) == 0
+    assert set(load(tmp_path / "p").prior_mean_) == {"loading_rate", "axial_velocity"}
