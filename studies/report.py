@@ -90,6 +90,8 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
     pdir.mkdir(parents=True, exist_ok=True)
     written = []
     ok = runs[runs["status"] == "ok"] if len(runs) else runs
+    if cfg.fidelities and len(ok) and "preset" in ok:
+        ok = ok[ok["preset"] == cfg.dem.preset]  # the curves are at the answering preset
     groups = cfg.design.groups
     outputs = list(cfg.surrogate.outputs)
 
@@ -138,6 +140,8 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
         others = [k for k in cfg.design.continuous if k != x]
         note = (f"\n{', '.join(others)} at each group's recommendation;\nmarked: DEM runs within "
                 f"{SLICE_HALF_WIDTH:.0%} of the range of it, faint: the rest") if others else ""
+        if cfg.fidelities:
+            note += f"\nat preset {cfg.dem.preset} (surrogate and runs; the cheaper levels' runs are not drawn)"
         axes[0].set_title(f"{cfg.study.name}: outputs vs {x}{note}", fontsize=9)
         axes[0].legend(fontsize=7, ncol=2)
         path = pdir / f"slice_{x}.png"

@@ -764,10 +764,11 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
         # saved before interval calibration (0.4.x): load it as it predicted, uncalibrated
         params.setdefault("interval_calibration", "none")
         fitted.setdefault("interval_scale_", _io.encode({out: 1.0 for out in doc.get("outputs") or []}))
-    if doc.get("format_version", 0) <= 3:
-        # saved before fidelities (0.5.0 and earlier): one fidelity
-        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_", "prior_mean_", "prior_q2_"):
-            fitted.setdefault(name, _io.encode({out: None for out in doc.get("outputs") or []}))
+    # saved before fidelities and prior means (format 3, drumopt 0.5.0): one fidelity, a constant mean
+    outs = doc.get("outputs") or []
+    for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_", "prior_q2_"):
+        fitted.setdefault(name, _io.encode({out: None for out in outs}))
+    fitted.setdefault("prior_mean_", _io.encode({out: "constant" for out in outs}))
     try:
         model = cls(**params)
         model._check_params()

@@ -185,14 +185,16 @@ def test_a_file_of_format_3_loads_as_one_fidelity(fitted, held_out, tmp_path):
         doc["format_version"] = 3
         params = sio.decode(doc["params"], "test")
         params.pop("fidelity")
+        params.pop("prior_mean")
         doc["params"] = sio.encode(params)
-        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_"):
+        for name in ("fidelity_correlation_", "fidelity_noise_std_", "level_mean_", "prior_mean_", "prior_q2_"):
             doc["fitted"].pop(name)
 
     _edit_json(tmp_path / "new.npz", tmp_path / "old.npz", as_format_3)
     back = load(tmp_path / "old.npz")
     pd.testing.assert_frame_equal(back.predict(held_out), fitted.predict(held_out), check_exact=True)
     assert back.fidelity is None and back.level_mean_ == {"y": None}
+    assert back.prior_mean == "constant" and back.prior_mean_ == {"y": "constant"}
 
 
 def test_archive_naming_other_classes_builds_nothing(fitted, tmp_path):
