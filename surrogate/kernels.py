@@ -168,7 +168,41 @@ class CategoricalKernel(Kernel):
         return f"Exchangeable(col={self.column}, rho={self.correlation:.3g})"
 
 
-class LevelIndicator(Kernel):
+class _RankOne(Kernel):
+    """``w(a) w(b)`` for a per-row weight ``w`` read from the integer-coded column ``column``
+    (subclasses give :meth:`_weights` and, with hyper-parameters, :meth:`_weight_gradient`)."""
+
+    def _weights(self, X) -> np.ndarray:
+        raise NotImplementedError
+
+    def _weight_gradient(self, X) -> np.ndarray:
+        """d w / d theta per row, shape (n, n_theta)."""
+        return np.empty((np.asarray(X).shape[0], 0))
+
+    def __call__(self, X, Y=None, eval_gradient: bool = False):
+        a = self._weights(X)
+        if Y is not None and eval_gradient:
+            raise ValueError("Gradient can only be evaluated when Y is None.")
+        b = a if Y is None else self._weights(Y)
+        K = np.outer(a, b)
+        if not eval_gradient:
+            return K
+        dw = self._weight_gradient(X)
+        # d K_ik = dw_i a_k + a_i dw_k
+        return K, dw[:, None, :] * a[None, :, None] + a[:, None, None] * dw[None, :, :]
+
+    def diag(self, X) -> np.ndarray:
+        return self._weights(X) ** 2
+
+    def is_stationary(self) -> bool:
+        return False
+
+    @property
+    def requires_vector_input(self) -> bool:
+        return True
+
+
+class LevelIndicator(_RankOne):
     """``1`` where both rows have level ``level`` in the integer-coded column ``column``, else 0.
 
     No hyper-parameters; multiplied into a :class:`WhiteKernel` it gives one level its own
@@ -178,32 +212,14 @@ class LevelIndicator(Kernel):
         self.column = column
         self.level = level
 
-    def _is(self, X) -> np.ndarray:
+    def _weights(self, X) -> np.ndarray:
         return (np.asarray(X, dtype=float)[:, self.column] == self.level).astype(float)
-
-    def __call__(self, X, Y=None, eval_gradient: bool = False):
-        a = self._is(X)
-        if Y is not None and eval_gradient:
-            raise ValueError("Gradient can only be evaluated when Y is None.")
-        b = a if Y is None else self._is(Y)
-        K = np.outer(a, b)
-        return (K, np.empty((a.size, a.size, 0))) if eval_gradient else K
-
-    def diag(self, X) -> np.ndarray:
-        return self._is(X)
-
-    def is_stationary(self) -> bool:
-        return False
-
-    @property
-    def requires_vector_input(self) -> bool:
-        return True
 
     def __repr__(self) -> str:
         return f"Level(col={self.column}, ={self.level})"
 
 
-class FidelityScale(Kernel):
+class FidelityScale(_RankOne):
     """Rank-one kernel ``w(t) w(t')`` on the integer-coded fidelity column ``column``.
 
     ``w(t)`` is 0 for ``t < start``, 1 at ``t = start`` and ``scales[t − start − 1]`` above
@@ -221,40 +237,24 @@ class FidelityScale(Kernel):
     def hyperparameter_scales(self) -> Hyperparameter:
         return Hyperparameter("scales", "numeric", self.scale_bounds, len(np.atleast_1d(self.scales)))
 
-    def _weights(self, X) -> tuple[np.ndarray, np.ndarray]:
-        t = np.asarray(X, dtype=float)[:, self.column].astype(int)
+    def _levels(self, X) -> np.ndarray:
+        return np.asarray(X, dtype=float)[:, self.column].astype(int)
+
+    def _weights(self, X) -> np.ndarray:
+        t = self._levels(X)
         s = np.atleast_1d(np.asarray(self.scales, dtype=float))
         table = np.concatenate([np.zeros(self.start), [1.0], s])
         w = table[np.clip(t, 0, table.size - 1)]
         w[t >= table.size] = 0.0
-        return w, t
+        return w
 
-    def __call__(self, X, Y=None, eval_gradient: bool = False):
-        a, ta = self._weights(X)
-        if Y is not None and eval_gradient:
-            raise ValueError("Gradient can only be evaluated when Y is None.")
-        b = a if Y is None else self._weights(Y)[0]
-        K = np.outer(a, b)
-        if not eval_gradient:
-            return K
+    def _weight_gradient(self, X) -> np.ndarray:
         if self.hyperparameter_scales.fixed:
-            return K, np.empty((a.size, a.size, 0))
+            return np.empty((np.asarray(X).shape[0], 0))
         s = np.atleast_1d(np.asarray(self.scales, dtype=float))
-        grad = np.empty((a.size, a.size, s.size))
-        for j in range(s.size):
-            on = (ta == self.start + 1 + j).astype(float) * s[j]  # d w / d log s_j
-            grad[:, :, j] = np.outer(on, a) + np.outer(a, on)
-        return K, grad
-
-    def diag(self, X) -> np.ndarray:
-        return self._weights(X)[0] ** 2
-
-    def is_stationary(self) -> bool:
-        return False
-
-    @property
-    def requires_vector_input(self) -> bool:
-        return True
+        t = self._levels(X)
+        # d w / d log s_j = s_j on the rows of level start + 1 + j
+        return (t[:, None] == self.start + 1 + np.arange(s.size)[None, :]) * s[None, :]
 
     def __repr__(self) -> str:
         s = ", ".join(f"{v:.3g}" for v in np.atleast_1d(self.scales))
