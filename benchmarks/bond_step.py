@@ -37,7 +37,7 @@ def stability(fractions: list[float], steps: int, threads: int) -> list[dict]:
 
     numba.set_num_threads(threads)
     cfg = resolve("smoke", {})
-    pos, rad, _ = coal_wall.packing(cfg, 0)
+    pos, rad, _, _ = coal_wall.packing(cfg, 0)
     keep = ~coal_wall.pocket_mask(cfg, pos, rad)
     pos, rad = pos[keep], rad[keep]
     coal = load_coal(cfg.coal.model)

@@ -174,7 +174,7 @@ def clump_update(c, p, gravity, dt, reduce, kick, drift, disp2):
 
     ``reduce`` after new forces; ``kick`` the second half kick of a step; ``drift`` the first
     half kick and drift of the next one (then ``disp2`` gets the members' squared displacements
-    since the list build)."""
+    since the list build). Held clumps (:meth:`dem.Simulation.freeze`) are skipped."""
     # numba loses writes made through namedtuple fields inside prange: unpack to locals, and
     # do the per-clump work in a called function (direct stores in a prange body were dropped
     # once already, see engine._store_count)
@@ -182,8 +182,11 @@ def clump_update(c, p, gravity, dt, reduce, kick, drift, disp2):
     cforce, ctorque, cmass, cinertia = c.force, c.torque, c.mass, c.inertia
     ptr, members, offset = c.ptr, c.members, c.offset
     pos, vel, omega, force, torque, mass, pos0 = p.pos, p.vel, p.omega, p.force, p.torque, p.mass, p.pos_at_build
+    frozen = p.frozen
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for k in prange(cmass.shape[0]):
+        if frozen[members[ptr[k]]]:  # a held clump (all its members are): not integrated
+            continue
         _clump_one(k, reduce, kick, drift, dt, gx, gy, gz,
                    cpos, cquat, cvel, cangm, comega, cforce, ctorque, cmass, cinertia, ptr, members, offset,
                    pos, vel, omega, force, torque, mass, pos0, disp2)

@@ -397,22 +397,46 @@ class Simulation:
                 krot = (np.bincount(b.i, kn_i + ks_a * ri * (ri + rj), n)
                         + np.bincount(b.j, kn_i + ks_a * rj * (ri + rj), n))
                 w2 = 2.0 * np.maximum(ktr * p.inv_mass, krot * p.inv_inertia)
+                c = self._c
+                if c.mass.size:
+                    # a clump is one body: its bonds' stiffness summed over its members, and the
+                    # rotational bound with each bond's lever from the clump's centre (|offset| + R_i)
+                    member = p.clump >= 0
+                    w2[member] = 0.0
+                    cl = p.clump[c.members]
+                    lever = np.linalg.norm(c.offset, axis=1) + p.radius[c.members]
+                    k_lev = (np.bincount(b.i, k_lin + ks_a, n) + np.bincount(b.j, k_lin + ks_a, n))[c.members]
+                    ktr_c = np.bincount(cl, ktr[c.members], c.mass.size)
+                    krot_c = np.bincount(cl, krot[c.members] + k_lev * lever**2, c.mass.size)
+                    w2c = 2.0 * np.maximum(ktr_c / c.mass, krot_c / c.inertia.min(axis=1))
+                    w2 = np.concatenate([w2, w2c])
                 # viscous damping ζ narrows the stability limit ω dt < 2 to 2(√(1+ζ²) − ζ)
                 zeta = float(b.params[:, bondlib.B_ZETA].max())
                 self._bond_dt = 2.0 * math.pi / math.sqrt(float(w2.max())) * (math.sqrt(1.0 + zeta**2) - zeta)
         return self._bond_dt
 
+    def whole_bodies(self, ids) -> np.ndarray:
+        """``ids`` (particle ids) with every member of each clump that any of them belongs to
+        added: the particles of the bodies they name, sorted."""
+        ids = np.unique(np.asarray(ids, dtype=np.int64))
+        p = self._p
+        cl = np.unique(p.clump[ids][p.clump[ids] >= 0]) if ids.size else np.zeros(0, np.int64)
+        if cl.size == 0:
+            return ids
+        return np.union1d(ids, np.flatnonzero(np.isin(p.clump, cl)))
+
     def freeze(self, ids) -> None:
         """Hold particles ``ids`` fixed (at rest, not integrated, no forces computed: nearly free).
-        Free spheres only: clump members move with their clumps."""
-        ids = np.asarray(ids, dtype=np.int64)
-        p = self._p
-        if np.any(p.clump[ids] >= 0):
-            raise ValueError("freeze: ids must be free spheres; clump members cannot be held (they move with "
-                             "their clumps)")
+        A clump member holds its whole clump (:meth:`whole_bodies`): the clump stops (its
+        velocity and angular momentum are zeroed) and is not integrated until released."""
+        ids = self.whole_bodies(ids)
+        p, c = self._p, self._c
         p.frozen[ids] = 1
         for a in (p.vel, p.omega, p.force, p.torque):
             a[ids] = 0.0
+        cl = np.unique(p.clump[ids][p.clump[ids] >= 0])
+        for a in (c.vel, c.angmom, c.omega, c.force, c.torque):
+            a[cl] = 0.0
         # the kernels no longer visit them: clear what they would otherwise have left behind
         for s in self._slots:
             s.count[ids] = 0
@@ -423,9 +447,10 @@ class Simulation:
         self._need_rebuild = True
 
     def unfreeze(self, ids) -> None:
-        """Release held particles ``ids`` (they start at rest, and their forces are computed from
-        the next step on: the first half kick of that step still sees their held force, zero)."""
-        ids = np.asarray(ids, dtype=np.int64)
+        """Release held particles ``ids`` (whole clumps, as :meth:`freeze`; they start at rest,
+        and their forces are computed from the next step on: the first half kick of that step
+        still sees their held force, zero)."""
+        ids = self.whole_bodies(ids)
         if np.any(self._p.frozen[ids]):
             self._p.frozen[ids] = 0
             self._need_rebuild = True
@@ -594,12 +619,24 @@ class Simulation:
         self._p.vel[ids] = _array(velocities, (3,), len(ids), "velocities")
 
     def set_positions(self, positions, ids=None) -> None:
-        """Move particles (m) of all or of ``ids`` (not clump members); the neighbour list is
-        rebuilt before the next step."""
+        """Move particles (m) of all or of ``ids`` (not clump members: see
+        :meth:`set_clump_positions`); the neighbour list is rebuilt before the next step."""
         ids = np.arange(self.n_particles) if ids is None else np.asarray(ids, dtype=np.int64)
         if np.any(self._p.clump[ids] >= 0):
-            raise ValueError("set_positions cannot move clump members one by one")
+            raise ValueError("set_positions cannot move clump members one by one: use set_clump_positions")
         self._p.pos[ids] = _array(positions, (3,), len(ids), "positions")
+        self._need_rebuild = True
+
+    def set_clump_positions(self, positions, ids=None) -> None:
+        """Move the centres of mass (m) of all clumps or of ``ids``, orientations kept; the members
+        move with them and the neighbour list is rebuilt before the next step."""
+        ids = np.atleast_1d(self._clump_ids(ids))
+        c, p = self._c, self._p
+        new = _array(positions, (3,), len(ids), "positions")
+        for k, x in zip(ids, new):
+            m = c.members[c.ptr[k]:c.ptr[k + 1]]
+            p.pos[m] += x - c.pos[k]
+            c.pos[k] = x
         self._need_rebuild = True
 
     @property

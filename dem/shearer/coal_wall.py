@@ -8,16 +8,23 @@
    removed, and every radius is shrunk by half of its largest overlap with a neighbour or
    the floor, so the wall starts touching but stress-free (radii change by ~1–3 %). The
    result is cached on disk (``$DRUMOPT_CACHE`` or ``~/.cache/drumopt``) under the hash of
-   everything it depends on, so a second run does not rebuild it.
+   everything it depends on, so a second run does not rebuild it. With lump coal
+   (``coal.shape`` a clump shape of :mod:`dem.clumps`, e.g. the source study's pyramid) the
+   same is done with rigid clumps in random orientations whose volume-equivalent radii are
+   uniform in r(1 ± spread); the lattice spacing is the lumps' bounding diameter, a lump is
+   kept only when all its members lie in the box, and each lump is shrunk about its centre
+   (orientation kept) until no member overlaps a member of another lump or the box.
 2. **Pocket**: the particles inside the envelope the drum has swept by t = 0 are removed — that
    coal has been cut before the run starts. With ``drum.start_engagement = 1`` (the default) the
    wall starts at the drum axis, and the face ahead of the drum is the front half of the cutting
    circle: the drum cuts at full height from the first step, as along a face already under way.
 3. **Bonds**: every pair closer than ``bonds.gap`` × the smallest radius is glued with
-   parallel bonds (:meth:`dem.Simulation.add_bonds`).
+   parallel bonds (:meth:`dem.Simulation.add_bonds`); for lumps, every pair of members of two
+   lumps (clump to clump: a lump is held to each neighbour by the bonds of its members that
+   touch it).
 4. **Held and sleeping**: every wall particle starts frozen (held, no cost); the run wakes
-   those within reach of the drum (:func:`wake`). The back and bottom layers are therefore
-   held until the drum cuts into them.
+   those within reach of the drum (:func:`wake`; a lump by its centre, all its members at
+   once). The back and bottom layers are therefore held until the drum cuts into them.
 """
 from __future__ import annotations
 
@@ -29,6 +36,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from typing import NamedTuple
 
 from ..io.atomic import atomic_write
 from .config import ShearerConfig
@@ -50,12 +59,26 @@ def packing_key(cfg: ShearerConfig, seed: int) -> dict:
     return {"version": PACKING_VERSION, "size": [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]],
             "radius": c.radius, "spread": c.radius_spread, "density": c.density,
             "youngs_modulus": min(c.youngs_modulus, SETTLE_E_MAX), "poisson_ratio": c.poisson_ratio,
-            "friction": cfg.run.packing_friction, "seed": int(seed)}
+            "friction": cfg.run.packing_friction, "seed": int(seed),
+            **({"shape": c.shape} if c.shape != "sphere" else {})}  # sphere keys as before: their caches stay valid
 
 
-def packing(cfg: ShearerConfig, seed: int, use_cache: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Settled positions (n, 3) m (in the wall's box at ``cfg.coal_wall_bounds``), radii (n,) m and
-    info (``cached``, ``settle_wall_time_s``, ``n_particles``, ``solid_fraction``, ``key``)."""
+class Packing(NamedTuple):
+    """A settled wall packing: ``positions`` (n, 3) m — sphere centres, or the lumps' centres of
+    mass —, ``radii`` (n,) m — sphere radii, or the lumps' volume-equivalent radii —,
+    ``orientations`` (n, 4) unit quaternions (w, x, y, z) of the lumps (shape frame → world;
+    None for spheres) and ``info`` (``cached``, ``settle_wall_time_s``, ``n_particles`` (bodies),
+    ``solid_fraction``, ``key``)."""
+
+    positions: np.ndarray
+    radii: np.ndarray
+    orientations: np.ndarray | None
+    info: dict
+
+
+def packing(cfg: ShearerConfig, seed: int, use_cache: bool = True) -> Packing:
+    """The settled packing of ``cfg``'s wall (in its box at ``cfg.coal_wall_bounds``) for
+    packing seed ``seed``, from the cache when it is there."""
     key = packing_key(cfg, seed)
     digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
     path = cache_dir() / f"wall-{digest}.npz"
@@ -64,17 +87,31 @@ def packing(cfg: ShearerConfig, seed: int, use_cache: bool = True) -> tuple[np.n
         try:
             with np.load(path) as z:
                 rel, rad, wall_s = z["rel"], z["radius"], float(z["settle_wall_time_s"])
-            return rel + lo, rad, _info(True, wall_s, rel, rad, key)
+                quat = z["quat"] if "shape" in key else None
+            return Packing(rel + lo, rad, quat, _info(True, wall_s, rel, rad, key))
         except (OSError, KeyError, ValueError):
             pass  # a damaged cache entry: rebuild it
     t0 = time.perf_counter()
-    rel, rad = _settle(key)
+    rel, rad, quat = _settle(key)
     wall_s = time.perf_counter() - t0
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
+        extra = {} if quat is None else {"quat": quat}
         with atomic_write(path) as f:  # a concurrent reader sees the old file or the new one
-            np.savez(f, rel=rel, radius=rad, settle_wall_time_s=wall_s, key=json.dumps(key))
-    return rel + lo, rad, _info(False, wall_s, rel, rad, key)
+            np.savez(f, rel=rel, radius=rad, settle_wall_time_s=wall_s, key=json.dumps(key), **extra)
+    return Packing(rel + lo, rad, quat, _info(False, wall_s, rel, rad, key))
+
+
+def bounding_radii(cfg: ShearerConfig, radii: np.ndarray) -> np.ndarray:
+    """The radius (m) of the sphere about each body's centre that holds the whole body: a
+    sphere's radius, or for lumps of volume-equivalent radii ``radii`` the farthest member
+    surface from the centre of mass."""
+    if cfg.coal.shape == "sphere":
+        return np.asarray(radii)
+    from ..clumps import resolve_shape
+
+    sh, _ = resolve_shape(cfg.coal.shape)
+    return np.asarray(radii) * float(np.max(np.linalg.norm(sh.offsets, axis=1) + sh.radii)) / sh.r_eq
 
 
 def _info(cached: bool, wall_s: float, rel: np.ndarray, rad: np.ndarray, key: dict) -> dict:
@@ -83,16 +120,21 @@ def _info(cached: bool, wall_s: float, rel: np.ndarray, rad: np.ndarray, key: di
             "solid_fraction": float(np.sum(4.0 / 3.0 * np.pi * rad**3) / vol), "key": key}
 
 
-def _settle(key: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Drop and settle the packing of ``key`` in the box [0, size]; returns (positions, radii)."""
+def _settle(key: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Drop and settle the packing of ``key`` in the box [0, size]; returns (positions, radii,
+    orientations or None for spheres)."""
+    from ..clumps import resolve_shape
     from ..materials import Interaction, Material
     from ..simulation import Simulation
 
     lx, ly, lz = key["size"]
     r0, spread = key["radius"], key["spread"]
-    rmax = r0 * (1.0 + spread)
+    shape = key.get("shape", "sphere")
+    sh, _ = resolve_shape(shape)
+    bound = float(np.max(np.linalg.norm(sh.offsets, axis=1) + sh.radii)) / sh.r_eq  # bounding / r_eq
+    rmax = r0 * (1.0 + spread) * bound
     rng = np.random.default_rng([key["seed"], 0xC0A1])
-    a = 2.0 * rmax * 1.02  # lattice spacing: no two spheres touch at the start
+    a = 2.0 * rmax * 1.02  # lattice spacing: no two bodies touch at the start
     nx, ny = max(1, int(lx / a)), max(1, int(ly / a))
     mean_vol = 4.0 / 3.0 * np.pi * r0**3 * (1.0 + spread**2)  # E[r³] for uniform radii, to O(spread²)
     n_want = int(math.ceil(0.66 * lx * ly * lz / mean_vol))  # a little more than fits at φ ≈ 0.6
@@ -110,7 +152,12 @@ def _settle(key: dict) -> tuple[np.ndarray, np.ndarray]:
     it = Interaction(restitution=0.3, sliding_friction=key["friction"], rolling_friction=0.0)
     sim.set_interaction("coal_settle", "coal_settle", it)
     sim.set_interaction("coal_settle", "box", Interaction(restitution=0.3, sliding_friction=0.0, rolling_friction=0.0))
-    sim.add_spheres(pos, rad, material="coal_settle", velocities=vel)
+    if shape == "sphere":
+        sim.add_spheres(pos, rad, material="coal_settle", velocities=vel)
+    else:
+        q = rng.normal(size=(pos.shape[0], 4))  # uniform random orientations
+        sim.add_clumps(pos, shape, material="coal_settle", orientations=q / np.linalg.norm(q, axis=1)[:, None],
+                       scale=rad, velocities=vel)
     for point, normal in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0), (1, 0, 0)), ((lx, 0, 0), (-1, 0, 0)),
                           ((0, 0, 0), (0, 1, 0)), ((0, ly, 0), (0, -1, 0))):
         sim.add_plane(point=point, normal=normal, material="box")
@@ -123,9 +170,48 @@ def _settle(key: dict) -> tuple[np.ndarray, np.ndarray]:
         if float(np.sqrt((sim.velocities**2).sum(axis=1)).mean()) < 5e-3:
             break
     p, r = sim.positions, sim.radii
-    keep = (p[:, 2] + r <= lz) & np.all(p >= 0.0, axis=1) & (p[:, 0] <= lx) & (p[:, 1] <= ly)
-    p, r = p[keep], r[keep]
-    return p, _shrink_overlaps(p, r, lx, ly)
+    inside = (p[:, 2] + r <= lz) & np.all(p >= 0.0, axis=1) & (p[:, 0] <= lx) & (p[:, 1] <= ly)
+    if shape == "sphere":
+        p, r = p[inside], r[inside]
+        return p, _shrink_overlaps(p, r, lx, ly), None
+    body = sim.particle_clumps
+    keep = np.ones(sim.n_clumps, bool)
+    np.logical_and.at(keep, body, inside)  # a lump stays when every member is inside
+    return _shrink_lumps(sim.clump_positions[keep], rad[keep], sim.clump_orientations[keep], sh, lx, ly)
+
+
+def _shrink_lumps(centre: np.ndarray, r_eq: np.ndarray, quat: np.ndarray, sh, lx: float, ly: float,
+                  sweeps: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lumps (centres m, volume-equivalent radii m, orientations) each scaled about its centre
+    until no member overlaps a member of another lump, the floor or the side planes: touching,
+    stress-free (the lumps' analogue of :func:`_shrink_overlaps`). Returns (centres, radii,
+    orientations)."""
+    from ..bonds import find_bond_pairs
+    from ..clumps import quat_mul, quat_to_matrix
+
+    k = sh.radii.size
+    quat = np.asarray(quat, dtype=np.float64)
+    rot = quat_to_matrix(quat_mul(quat, np.broadcast_to(sh.q_frame, quat.shape)))  # principal frame → world
+    body_off = np.einsum("nij,kj->nki", rot, sh.offsets / sh.r_eq)  # (n, k, 3) per unit r_eq
+    body_rad = sh.radii / sh.r_eq
+    owner = np.repeat(np.arange(r_eq.size), k)
+    r = r_eq.astype(np.float64).copy()
+    for _ in range(sweeps):
+        mp = (centre[:, None, :] + r[:, None, None] * body_off).reshape(-1, 3)
+        mr = (r[:, None] * body_rad[None, :]).reshape(-1)
+        i, j = find_bond_pairs(mp, mr, 0.0, owner)
+        ovl = np.clip(mr[i] + mr[j] - np.linalg.norm(mp[i] - mp[j], axis=1), 0.0, None)
+        worst = np.zeros(mr.size)
+        np.maximum.at(worst, i, 0.5 * ovl)
+        np.maximum.at(worst, j, 0.5 * ovl)
+        gap_walls = np.min(np.stack([mp[:, 2], mp[:, 0], lx - mp[:, 0], mp[:, 1], ly - mp[:, 1]]), axis=0)
+        worst = np.maximum(worst, np.clip(mr - gap_walls, 0.0, None))
+        if not np.any(worst > 0.0):
+            break
+        per_lump = np.zeros(r.size)
+        np.maximum.at(per_lump, owner, worst / mr)  # the largest overlap of a lump's members, in their radii
+        r *= 1.0 - per_lump * 1.000001
+    return centre, r, quat
 
 
 def _shrink_overlaps(p: np.ndarray, r: np.ndarray, lx: float, ly: float) -> np.ndarray:
@@ -173,11 +259,12 @@ def gap_fill(cfg: ShearerConfig, rng: np.random.Generator) -> tuple[np.ndarray, 
     under way the gap between the face and the conveyor's near sidewall is full of coal the
     drum has already cut, and new coal spills over it into the conveyor; an empty gap would
     make its filling part of every measurement. Spheres of the coal's radii on a loose cubic
-    lattice (spacing 2.05 × the largest radius), over x from one cutting diameter behind the
+    lattice (spacing 2.05 × the largest radius; for lumps their bounding radius, and the
+    radii returned are volume-equivalent), over x from one cutting diameter behind the
     axis to the axis, −gap < y < 0, up to the near sidewall's top. They are not wall coal:
     they are never counted as cut. Returns positions (n, 3) m and radii (n,) m."""
     c, co = cfg.conveyor, cfg.coal
-    r_max = co.radius * (1.0 + co.radius_spread)
+    r_max = float(bounding_radii(cfg, np.array([co.radius * (1.0 + co.radius_spread)]))[0])
     a = 2.05 * r_max
     xc = cfg.drum_center[0]
 

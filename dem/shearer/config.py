@@ -210,7 +210,7 @@ class CoalConfig:
     particle transport, not contact stresses. It is reported in every summary."""
 
     model: str = "coal-calibrated"  # named coal (dem.coals): rolling law and friction pairs, calibrated to the heap
-    shape: str = "sphere"  # particle shape ("sphere"; clumps: see dem.clumps once available)
+    shape: str = "sphere"  # particle shape: "sphere" or a lump of dem.clumps.SHAPES ("pyramid": the source study's)
     radius: float = 0.015  # volume-equivalent radius of a lump, m
     radius_spread: float = 0.10  # radii uniform in radius × (1 ± spread)
     density: float = 1280.0  # kg/m³
@@ -645,9 +645,10 @@ def validate(cfg: ShearerConfig) -> None:
     """Check every value and the geometry as a whole; raise one ConfigError listing all."""
     flat = cfg.flat()
     errors: list[str] = []
-    if cfg.coal.shape != "sphere":
-        errors.append(f"coal.shape must be 'sphere' (got {cfg.coal.shape!r}); clump-shaped coal is not "
-                      f"wired into the scenario yet")
+    from ..clumps import SHAPES
+
+    if cfg.coal.shape not in SHAPES:
+        errors.append(f"coal.shape must be one of {', '.join(SHAPES)} (got {cfg.coal.shape!r})")
     from ..coals import coal_names, load_coal
 
     names = coal_names()

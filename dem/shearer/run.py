@@ -120,17 +120,22 @@ def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
                      seed=seed)
     sim.add_material(Material("coal", density=c.density, youngs_modulus=c.youngs_modulus, poisson_ratio=c.poisson_ratio))
     coal.apply(sim)
-    pos, rad, pinfo = coal_wall.packing(cfg, seed % N_PACKINGS)
-    keep = ~coal_wall.pocket_mask(cfg, pos, rad)
-    pos, rad = pos[keep], rad[keep]
-    sim.add_spheres(pos, rad, material="coal")
+    pk = coal_wall.packing(cfg, seed % N_PACKINGS)
+    keep = ~coal_wall.pocket_mask(cfg, pk.positions, coal_wall.bounding_radii(cfg, pk.radii))
+    _add_coal(sim, cfg, pk.positions[keep], pk.radii[keep],
+              None if pk.orientations is None else pk.orientations[keep])
+    pinfo = pk.info
     n_bonds = coal_wall.add_bonds(sim, cfg)
     sim.freeze(np.arange(sim.n_particles))
     n_wall = sim.n_particles
     if cfg.conveyor.prefill_gap:
         gpos, grad = coal_wall.gap_fill(cfg, rng)
         if grad.size:
-            sim.add_spheres(gpos, grad, material="coal")
+            quat = None
+            if c.shape != "sphere":
+                q = rng.normal(size=(grad.size, 4))  # random orientations
+                quat = q / np.linalg.norm(q, axis=1)[:, None]
+            _add_coal(sim, cfg, gpos, grad, quat)
     center = np.asarray(cfg.drum_center)
     for part in scene.walls:
         m = part.motion
@@ -147,26 +152,83 @@ def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
     # would trap particles between it and the pick tips)
     lo, hi = cfg.coal_wall_bounds
     sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal", name="seam back")
-    sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(rad.max())), normal=(0.0, 0.0, -1.0), material="steel",
+    sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(pk.radii[keep].max())), normal=(0.0, 0.0, -1.0), material="steel",
                   name="roof")
     info = {"coal": {"model": coal.name, "shape": coal.shape, "rolling_model": coal.rolling_model,
                      "coal_coal": dataclasses.asdict(coal.coal_coal), "coal_steel": dataclasses.asdict(coal.coal_steel),
                      "repose_angle_deg": coal.calibration.get("angle_deg")},
             "drum_start_phase_deg": math.degrees(phase), "attempt": attempt, "packing": {k: v for k, v in pinfo.items() if k != "key"},
             "packing_seed": seed % N_PACKINGS, "n_bonds": n_bonds, "pocket_removed": int((~keep).sum()),
+            "n_bodies_wall": int(keep.sum()),
             "n_wall": n_wall, "n_gap_fill": sim.n_particles - n_wall}
     return sim, info
 
 
-def _park(sim, ids: np.ndarray, first: int, x0: float, y0: float, pitch: float, rows: int = 1) -> None:
-    """Hold particles ``ids`` and park them below the floor, out of everyone's way: slots
-    ``first``, ``first + 1``, … of a grid ``pitch`` (m) apart, 64 along x from ``x0``, ``rows``
-    along y from ``y0``, then layer under layer down from z = −0.05 m."""
-    k = first + np.arange(ids.size)
+def _add_coal(sim, cfg: ShearerConfig, positions: np.ndarray, radii: np.ndarray, orientations: np.ndarray | None
+              ) -> None:
+    """Coal bodies of ``cfg.coal.shape``: spheres (``positions``, ``radii`` m), or lumps with
+    centres ``positions``, volume-equivalent radii ``radii`` and ``orientations``."""
+    if cfg.coal.shape == "sphere":
+        sim.add_spheres(positions, radii, material="coal")
+    else:
+        sim.add_clumps(positions, cfg.coal.shape, material="coal", orientations=orientations, scale=radii)
+
+
+class _Bodies:
+    """The coal as bodies, in per-particle arrays: a sphere is itself, and each member of a lump
+    stands for its lump — the lump's centre of mass and velocity, its volume-equivalent radius
+    and its intact bonds (all its members'), and a 1/k share of its mass (so masses sum to the
+    lump's). The loading metrics read this view, so that every member of a lump has the lump's
+    zone and fate and a count of members is k counts of lumps (ratios are the lumps' ratios)."""
+
+    def __init__(self, sim, density: float) -> None:
+        self.clump = sim.particle_clumps
+        self.member = np.flatnonzero(self.clump >= 0)
+        self.owner = self.clump[self.member]
+        self.radius = sim.radii
+        self.mass = sim.masses
+        if self.member.size:
+            k = np.bincount(self.owner, minlength=sim.n_clumps)
+            self.mass[self.member] = sim.clump_masses[self.owner] / k[self.owner]
+            r_eq = (3.0 * sim.clump_masses / (4.0 * math.pi * density)) ** (1.0 / 3.0)
+            self.radius[self.member] = r_eq[self.owner]
+
+    def positions(self, sim) -> np.ndarray:
+        p = sim.positions
+        if self.member.size:
+            p[self.member] = sim.clump_positions[self.owner]
+        return p
+
+    def velocities(self, sim) -> np.ndarray:
+        v = sim.velocities
+        if self.member.size:
+            v[self.member] = sim.clump_velocities[self.owner]
+        return v
+
+    def bonds(self, sim, intact: bool = True) -> np.ndarray:
+        b = sim.bonds_per_particle(intact=intact)
+        if self.member.size:
+            b[self.member] = np.bincount(self.owner, b[self.member], minlength=sim.n_clumps)[self.owner]
+        return b
+
+
+def _park(sim, ids: np.ndarray, first: int, x0: float, y0: float, pitch: float, rows: int = 1) -> int:
+    """Hold the bodies of particles ``ids`` (spheres, or whole lumps) and park them below the
+    floor, out of everyone's way: one body per slot ``first``, ``first + 1``, … of a grid
+    ``pitch`` (m, more than a body's diameter) apart, 64 along x from ``x0``, ``rows`` along y
+    from ``y0``, then layer under layer down from z = −0.05 m. Returns the slots used."""
+    ids = sim.whole_bodies(ids)
+    clump = sim.particle_clumps[ids]
+    spheres, lumps = ids[clump < 0], np.unique(clump[clump >= 0])
+    k = first + np.arange(spheres.size + lumps.size)
     pos = np.stack([x0 + (k % 64) * pitch, y0 + ((k // 64) % rows) * pitch, -0.05 - (k // (64 * rows)) * pitch],
                    axis=1)
     sim.freeze(ids)
-    sim.set_positions(pos, ids)
+    if spheres.size:
+        sim.set_positions(pos[:spheres.size], spheres)
+    if lumps.size:
+        sim.set_clump_positions(pos[spheres.size:], lumps)
+    return int(k.size)
 
 
 class _Crusher:
@@ -182,14 +244,16 @@ class _Crusher:
     the scene) at a finite speed below the speed limit has been thrown off the scene: it is
     parked the same way and gets the fate *other* (``escaped``). Any other instability, or more
     than ``limit`` particles taken out (1 % of the wall's particles, at least 20), still stops
-    the run."""
+    the run. A lump is taken out whole when any of its members is.
+    """
 
-    def __init__(self, sim, cfg: ShearerConfig, limit: int) -> None:
+    def __init__(self, sim, cfg: ShearerConfig, limit: int, pitch: float) -> None:
         self.ids: list[int] = []
         self.escaped: list[int] = []  # left the domain (thrown far off the scene): fate "other"
         self.events: list[dict[str, Any]] = []
         self.limit = limit
-        self.pitch = 2.2 * float(sim.radii.max())
+        self.slots = 0
+        self.pitch = pitch
         self.x0 = cfg.coal_wall_bounds[0][0]
         self.y = 0.5 * cfg.coal_wall.depth
 
@@ -205,7 +269,7 @@ class _Crusher:
                 lim = sim.stability_limits
                 ok = (bad.size > 0 and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
                       and np.all(np.linalg.norm(vel, axis=1) <= lim["max_speed"])
-                      and len(self.ids) + bad.size <= self.limit)
+                      and len(self.ids) + sim.whole_bodies(bad).size <= self.limit)
                 if not ok:
                     raise
                 lo, hi = lim["domain"]
@@ -216,9 +280,10 @@ class _Crusher:
                 if not all(g["walls"] or g["held"] or g["kind"] == "jam" for g in found):
                     raise
                 self.events.extend(dict(g, time=sim.time) for g in found)
-                self.escaped.extend(int(i) for i in bad[outside])
-                _park(sim, bad, len(self.ids), self.x0, self.y, self.pitch)
-                self.ids.extend(int(i) for i in bad)
+                self.escaped.extend(int(i) for i in sim.whole_bodies(bad[outside]))
+                body = sim.whole_bodies(bad)
+                self.slots += _park(sim, body, self.slots, self.x0, self.y, self.pitch)
+                self.ids.extend(int(i) for i in body)
 
     @property
     def mask(self) -> np.ndarray:
@@ -258,25 +323,27 @@ class _Chain:
     every sample: the idealisation of a chain that clears it faster than the drum fills it
     (a real face conveyor also carries coal from upstream past the drum)."""
 
-    def __init__(self, sim, cfg: ShearerConfig, zones: metrics.Zones) -> None:
+    def __init__(self, sim, cfg: ShearerConfig, zones: metrics.Zones, pitch: float) -> None:
         self.enabled = bool(cfg.conveyor.carries_away)
         self.ids: list[int] = []
+        self.slots = 0
         self.y = zones.conveyor_y
         self.top = cfg.conveyor.sidewall_height
-        self.pitch = 2.2 * float(sim.radii.max())
+        self.pitch = pitch
         self.x0 = cfg.coal_wall_bounds[0][0]
 
-    def advance(self, sim, exclude: np.ndarray) -> None:
-        """Take out the free particles in the groove (not those of ``exclude``)."""
+    def advance(self, sim, bodies: _Bodies, exclude: np.ndarray) -> None:
+        """Take out the free bodies whose centres are in the groove (not those of ``exclude``)."""
         if not self.enabled:
             return
-        pos = sim.positions
+        pos = bodies.positions(sim)
         inside = (pos[:, 1] >= self.y[0]) & (pos[:, 1] <= self.y[1]) & (pos[:, 2] < self.top) & ~sim.frozen
         inside[exclude] = False
         new = np.flatnonzero(inside)
         if new.size == 0:
             return
-        _park(sim, new, len(self.ids), self.x0, self.y[0] + self.pitch, self.pitch, rows=8)
+        new = sim.whole_bodies(new)
+        self.slots += _park(sim, new, self.slots, self.x0, self.y[0] + self.pitch, self.pitch, rows=8)
         self.ids.extend(int(i) for i in new)
 
     @property
@@ -298,7 +365,8 @@ class _Fates:
         self.margin = reach_margin
         self.rest_speed = cfg.metrics.rest_speed
 
-    def update(self, sim, cfg: ShearerConfig, codes: np.ndarray, exc: np.ndarray, crusher: _Crusher) -> None:
+    def update(self, sim, bodies: _Bodies, cfg: ShearerConfig, codes: np.ndarray, exc: np.ndarray,
+               crusher: _Crusher) -> None:
         t = sim.time
         crushed = crusher.crushed
         crushed = crushed[crushed < self.n_wall]
@@ -309,25 +377,25 @@ class _Fates:
         esc = esc[(esc < self.n_wall)]
         esc = esc[self.fate[esc] == metrics.FATE_NONE]
         self.fate[esc], self.time[esc] = metrics.OTHER, t
-        pos = sim.positions
-        speed = np.linalg.norm(sim.velocities, axis=1)
+        pos = bodies.positions(sim)
+        speed = np.linalg.norm(bodies.velocities(sim), axis=1)
         reach = metrics.within_reach(cfg, pos, t, self.margin)
         metrics.update_fates(self.fate, self.time, codes, reach, speed, t, exc, self.rest_speed)
 
 
-def _sample(sim, cfg: ShearerConfig, zones: metrics.Zones, origin: np.ndarray, bonds0: np.ndarray,
+def _sample(sim, bodies: _Bodies, cfg: ShearerConfig, zones: metrics.Zones, origin: np.ndarray, bonds0: np.ndarray,
             wall_s: float, crusher: _Crusher, fates: _Fates, chain: _Chain
             ) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
     t = sim.time
-    pos, vel, rad, mass = sim.positions, sim.velocities, sim.radii, sim.masses
-    exc = metrics.excavated(origin, pos, rad, sim.bonds_per_particle(), bonds0)
+    pos, vel, rad, mass = bodies.positions(sim), bodies.velocities(sim), bodies.radius, bodies.mass
+    exc = metrics.excavated(origin, pos, rad, bodies.bonds(sim), bonds0)
     exc[crusher.mask] = False
     crushed = crusher.crushed
     exc[fates.n_wall:] = False  # the gap's loose fill is not excavated coal
     codes = metrics.classify(zones, pos, t)
     codes[chain.mask] = metrics.CONVEYOR  # carried off by the chain: loaded
-    fates.update(sim, cfg, codes, exc, crusher)
-    cut = metrics.in_swept_envelope(cfg, origin, t, sim.radii)
+    fates.update(sim, bodies, cfg, codes, exc, crusher)
+    cut = metrics.in_swept_envelope(cfg, origin, t, rad)
     fated = cut & (fates.fate != metrics.FATE_NONE)
     zm = metrics.zone_masses(codes, mass, exc)
     fill = metrics.filling_rate(pos, t, cfg, mass)
@@ -372,9 +440,11 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     out_dir = Path(out) if out is not None else None
     sim, build_info = _build(cfg, seed, attempt)
     zones = metrics.Zones.from_config(cfg)
-    origin = sim.positions
-    bonds0 = sim.bonds_per_particle(intact=False)
-    r_max = float(sim.radii.max())
+    bodies = _Bodies(sim, cfg.coal.density)
+    origin = bodies.positions(sim)
+    bonds0 = bodies.bonds(sim, intact=False)
+    r_max = float(bodies.radius.max())
+    pitch = 2.2 * float(coal_wall.bounding_radii(cfg, bodies.radius).max())  # parking slots: one body each
     margin = cfg.run.activation_margin * 2.0 * r_max
     interval = cfg.run.sample_interval
     n_samples = max(1, int(round(cfg.run.duration / interval)))
@@ -389,11 +459,11 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     t_run0 = time.perf_counter()
     startup_s = None
     error = None
-    crusher = _Crusher(sim, cfg, limit=max(20, sim.n_particles // 100))
+    crusher = _Crusher(sim, cfg, limit=max(20, sim.n_particles // 100), pitch=pitch)
     fates = _Fates(cfg, sim.n_particles, build_info["n_wall"], reach_margin=2.0 * r_max)
-    chain = _Chain(sim, cfg, zones)
+    chain = _Chain(sim, cfg, zones, pitch)
     try:
-        row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, 0.0, crusher, fates, chain)
+        row, exc, codes = _sample(sim, bodies, cfg, zones, origin, bonds0, 0.0, crusher, fates, chain)
         rows.append(row)
         for k in range(n_samples):
             t_next = (k + 1) * interval
@@ -407,9 +477,9 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             crusher.advance(sim, max(sim.steps + 1, int(round(t_next / sim.dt))))
             if startup_s is None:
                 startup_s = time.perf_counter() - t0  # includes the one-off compilation
-            row, exc, codes = _sample(sim, cfg, zones, origin, bonds0, time.perf_counter() - t_run0, crusher,
-                                      fates, chain)
-            chain.advance(sim, crusher.mask)
+            row, exc, codes = _sample(sim, bodies, cfg, zones, origin, bonds0, time.perf_counter() - t_run0,
+                                      crusher, fates, chain)
+            chain.advance(sim, bodies, crusher.mask)
             rows.append(row)
             if vtk and out_dir is not None and (k + 1) % vtk_every == 0:
                 _write_vtk(sim, out_dir, exc, codes, origin, cfg)
@@ -429,7 +499,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
                 _write_json(out_dir / "error.json", {"error": f"{type(error).__name__}: {error}",
                                                      "time": sim.time, "seed": seed})
                 try:  # what was measured up to the stop, marked as such
-                    part = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fates,
+                    part = _summary(cfg, seed, overrides, sim, bodies, rows, exc, codes, origin, build_info, fates,
                                     {"wall_time_s": time.perf_counter() - t_start, "build_s": t_build,
                                      "first_chunk_s": startup_s or 0.0, "run_s": time.perf_counter() - t_run0})
                     part.update(status="stopped", error=f"{type(error).__name__}: {error}",
@@ -438,7 +508,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
                 except Exception:  # noqa: BLE001 - never mask the run's own error
                     pass
     wall = time.perf_counter() - t_start
-    summary = _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fates,
+    summary = _summary(cfg, seed, overrides, sim, bodies, rows, exc, codes, origin, build_info, fates,
                        {"wall_time_s": wall, "build_s": t_build, "first_chunk_s": startup_s or 0.0,
                         "run_s": time.perf_counter() - t_run0})
     summary.update(status="finished", crush_events=_crush_report(crusher))
@@ -450,18 +520,19 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     return summary
 
 
-def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fates, timing) -> dict[str, Any]:
+def _summary(cfg, seed, overrides, sim, bodies, rows, exc, codes, origin, build_info, fates, timing
+             ) -> dict[str, Any]:
     from importlib.metadata import PackageNotFoundError, version
 
     from .config import PRESET_SCOPE
 
-    mass = sim.masses
+    mass = bodies.mass
     times = np.array([r["time"] for r in rows])
     interval = cfg.run.sample_interval
     scale = metrics.scale_numbers(cfg)
     end = min(cfg.metrics.steady_window_end, sim.time)
     fate, ftime = fates.fate, fates.time
-    counted = (metrics.in_swept_envelope(cfg, origin, sim.time, sim.radii) | (fate == metrics.CRUSHED)) & fates.wall
+    counted = (metrics.in_swept_envelope(cfg, origin, sim.time, bodies.radius) | (fate == metrics.CRUSHED)) & fates.wall
     rate_args = (end, scale["vane_passage_s"], interval)
     st = metrics.steady_fate_rate(fate, ftime, counted, None, cfg.metrics.steady_window_start, *rate_args)
     window = tuple(st["window"])
@@ -477,7 +548,7 @@ def _summary(cfg, seed, overrides, sim, rows, exc, codes, origin, build_info, fa
     sec_rate, sec_share = metrics.section_share(origin[:, 1], fate, in_window, None, cfg.coal_wall.depth,
                                                 cfg.zones.n_sections)
     unfated = counted & (fate == metrics.FATE_NONE)
-    reach = metrics.within_reach(cfg, sim.positions, sim.time, fates.margin)
+    reach = metrics.within_reach(cfg, bodies.positions(sim), sim.time, fates.margin)
     loosened = exc & ~counted
     try:
         ver = version("drumopt")

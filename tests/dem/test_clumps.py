@@ -361,5 +361,80 @@ def test_bonds_join_clumps_to_spheres_but_never_members_of_one_clump():
     # dragged along: the damped bond leaves both at the common velocity
     np.testing.assert_allclose(sim.clump_velocities[0], sim.velocities[3], rtol=1e-3, atol=1e-12)
     np.testing.assert_allclose(sim.clump_velocities[0, 0], m * 0.05 / (m + sim.clump_masses[0]), rtol=1e-3)
-    with pytest.raises(ValueError, match="clump members cannot be held"):
-        sim.freeze([0])
+    with pytest.raises(ValueError, match="use set_clump_positions"):
+        sim.set_positions([[0, 0, 0]], [0])
+
+
+def test_a_held_clump_stays_put_and_falls_from_rest_once_released():
+    """Freezing one member holds its whole clump (not integrated, velocity zeroed) while another
+    clump falls; released, it falls freely from rest. Velocity Verlet is exact for a constant
+    force, but the release's first half kick still sees the held force, zero (as for a
+    sphere: :meth:`dem.Simulation.unfreeze`), so z = z0 − g t²/2 + g dt t/2."""
+    sim = Simulation(dt=1e-4)
+    sim.add_clumps([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]], "pyramid", velocities=[[0.0, 0.0, -0.2]] * 2,
+                   angular_velocities=[[3.0, 0.0, 1.0]] * 2)
+    held = sim.particle_clumps == 0
+    assert held.sum() == 5
+    sim.freeze([2])  # one member of clump 0
+    assert np.array_equal(sim.frozen, held)
+    x0, q0 = sim.clump_positions[0], sim.clump_orientations[0]
+    sim.run(steps=1000)
+    np.testing.assert_array_equal(sim.clump_positions[0], x0)
+    np.testing.assert_array_equal(sim.clump_orientations[0], q0)
+    np.testing.assert_array_equal(sim.clump_velocities[0], 0.0)
+    assert sim.clump_positions[1][2] < 1.0 - 0.2 * sim.time  # the other one falls
+    sim.unfreeze([0])
+    assert not sim.frozen.any()
+    t0 = sim.time
+    sim.run(steps=2000)
+    t = sim.time - t0
+    np.testing.assert_allclose(sim.clump_positions[0], x0 + [0.0, 0.0, -0.5 * 9.81 * t * (t - sim.dt)], rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(sim.clump_angular_velocities[0], 0.0, atol=1e-14)
+
+
+def test_set_clump_positions_moves_the_members_rigidly():
+    sim = Simulation(gravity=(0, 0, 0), dt=1e-4)
+    sim.add_clumps([[0.0, 0.0, 0.0]], "pyramid", orientations=[[0.9, 0.3, -0.2, 0.1]])
+    rel = sim.positions - sim.clump_positions[0]
+    sim.set_clump_positions([[1.0, 2.0, 3.0]], [0])
+    np.testing.assert_allclose(sim.clump_positions[0], [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(sim.positions - [1.0, 2.0, 3.0], rel, atol=1e-15)
+    sim.run(steps=10)  # the neighbour list follows
+    np.testing.assert_allclose(sim.positions - [1.0, 2.0, 3.0], rel, atol=1e-15)
+
+
+def test_bond_time_step_of_bonded_clumps_bounds_their_rotation():
+    """Two pyramids glued face to face: the stable step counts each clump as one body, its
+    rotation about its centre with the bonds' levers included, so it is shorter than the
+    translational bound alone; an undamped pair set spinning against each other at that
+    step keeps its energy (kinetic energy never above the initial: the bond's is ≥ 0)."""
+    sim = _soft(Simulation(gravity=(0, 0, 0), dt_fraction=0.3, rolling_model="none"))
+    sim.add_clumps([[0.0, 0.0, 0.0]], "pyramid", material="soft")
+    x = sim.positions
+    top = x[:, 2].max() - x[:, 2].min()
+    # the second pyramid upside down, apex to apex, touching
+    r = sim.radii[0]
+    sim.add_clumps([[0.0, 0.0, 2 * (x[4, 2] + r) - 0.0]], "pyramid", material="soft",
+                   orientations=[[0.0, 1.0, 0.0, 0.0]])
+    assert top > 0
+    nb = sim.add_bonds(normal_strength=1e12, shear_strength=1e12, gap=0.01 * r)
+    assert nb >= 1
+    p = sim._p
+    b = sim._bonds
+    # the translational-only bound that ignoring the members' levers would give
+    from dem import bonds as bondlib
+    rb = b.params[:, bondlib.B_RADIUS]
+    k_lin = b.params[:, bondlib.B_KN] * np.pi * rb**2
+    w2_tr = 2.0 * (np.bincount(b.i, k_lin, sim.n_particles) + np.bincount(b.j, k_lin, sim.n_particles)) * p.inv_mass
+    dt_tr = 2.0 * np.pi / np.sqrt(w2_tr.max())
+    assert sim.bond_time_step < dt_tr
+    sim.set_clump_angular_velocities([[5.0, 2.0, 1.0], [-5.0, -2.0, 1.0]])
+    sim.set_clump_velocities([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    e0 = sim.kinetic_energy
+    ke = []
+    for _ in range(40):
+        sim.run(steps=100)
+        ke.append(sim.kinetic_energy)
+    assert sim.n_bonds == nb
+    assert max(ke) <= e0 * (1 + 1e-3) and min(ke) < e0  # energy moves into the bond and back, never grows

@@ -201,7 +201,7 @@ def test_the_chain_carries_off_the_coal_in_the_groove_and_it_stays_loaded():
     groove, in the gap, or held, is left alone; with carries_away false nothing is taken."""
     from dem.materials import Material
     from dem.shearer import metrics
-    from dem.shearer.run import _Chain
+    from dem.shearer.run import _Bodies, _Chain
 
     cfg = resolve("smoke")
     zones = metrics.Zones.from_config(cfg)
@@ -214,15 +214,21 @@ def test_the_chain_carries_off_the_coal_in_the_groove_and_it_stays_loaded():
     sim = Simulation(gravity=(0.0, 0.0, -9.81))
     sim.add_material(Material("coal", density=1280.0, youngs_modulus=1e7, poisson_ratio=0.3))
     sim.add_spheres(pts, np.full(4, 0.008), material="coal")
+    # a lump whose centre is in the groove, and one whose centre is above it: taken whole, or left whole
+    sim.add_clumps([[-0.1, y_mid, c.pan_height + 0.02], [-0.2, y_mid, c.sidewall_height + 0.004]], "pyramid",
+                   material="coal", scale=0.01)
     sim.freeze([3])
-    chain = _Chain(sim, cfg, zones)
-    chain.advance(sim, exclude=np.array([], dtype=np.int64))
-    assert chain.mask.tolist() == [0]
-    assert sim.frozen.tolist() == [True, False, False, True]
-    assert sim.positions[0, 2] < 0.0  # parked below the floor
-    off = _Chain(sim, cfg.replace({"conveyor.carries_away": False}), zones)
+    bodies = _Bodies(sim, 1280.0)
+    chain = _Chain(sim, cfg, zones, pitch=0.05)
+    chain.advance(sim, bodies, exclude=np.array([], dtype=np.int64))
+    assert chain.mask.tolist() == [0, 4, 5, 6, 7, 8]
+    assert sim.frozen.tolist() == [True, False, False, True] + [True] * 5 + [False] * 5
+    assert sim.positions[0, 2] < 0.0 and np.all(sim.positions[4:9, 2] < 0.0)  # parked below the floor
+    assert sim.clump_positions[0, 2] < 0.0
+    np.testing.assert_allclose(bodies.mass[4:9].sum(), sim.clump_masses[0], rtol=1e-12)  # shares sum to the lump
+    off = _Chain(sim, cfg.replace({"conveyor.carries_away": False}), zones, pitch=0.05)
     sim.unfreeze([0])
-    off.advance(sim, exclude=np.array([], dtype=np.int64))
+    off.advance(sim, bodies, exclude=np.array([], dtype=np.int64))
     assert off.mask.size == 0
 
 
