@@ -379,7 +379,8 @@ class Simulation:
         """Oscillation period 2π/ω_max (s) of the stiffest bonded mode (inf without bonds);
         ``dt`` takes dt_fraction of it. ω_max² is bounded as Gershgorin's theorem bounds the
         largest eigenvalue of the mass-scaled bond stiffness: twice the largest diagonal term,
-        Σ kn A / m in translation and Σ (kn I + ks A R_i (R_i + R_j)) / I_p in rotation; the
+        Σ kn A / m in translation and Σ (kn I + ks A R_i (R_i + R_j)) / I_p in rotation (a clump:
+        over all its members' bonds, with the levers from its centre of mass; see the code); the
         bonds' damping ratio ζ shortens it by √(1 + ζ²) − ζ."""
         if self._bond_dt is None:
             b, p = self._bonds, self._p
@@ -399,17 +400,24 @@ class Simulation:
                 w2 = 2.0 * np.maximum(ktr * p.inv_mass, krot * p.inv_inertia)
                 c = self._c
                 if c.mass.size:
-                    # a clump is one body: its bonds' stiffness summed over its members, and the
-                    # rotational bound with each bond's lever from the clump's centre (|offset| + R_i)
+                    # a clump is one body: its bonds' stiffness summed over its members, and in
+                    # rotation about its centre each bond end's lever r (centre of mass to the
+                    # contact point) — kn A |r × n|² for the normal spring, ks A |r|² for the shear
+                    # spring, kn I for bending — over the clump's least principal moment
+                    x, X = p.pos, c.pos[np.maximum(p.clump, 0)]
+                    d = x[b.j] - x[b.i]
+                    nrm = d / np.linalg.norm(d, axis=1)[:, None]
+                    rot = np.zeros(n)
+                    for end, sign in ((b.i, 1.0), (b.j, -1.0)):
+                        r = x[end] + sign * p.radius[end][:, None] * nrm - X[end]
+                        np.add.at(rot, end, kn_i + k_lin * (np.cross(r, nrm) ** 2).sum(axis=1)
+                                  + ks_a * (r * r).sum(axis=1))
                     member = p.clump >= 0
                     w2[member] = 0.0
-                    cl = p.clump[c.members]
-                    lever = np.linalg.norm(c.offset, axis=1) + p.radius[c.members]
-                    k_lev = (np.bincount(b.i, k_lin + ks_a, n) + np.bincount(b.j, k_lin + ks_a, n))[c.members]
-                    ktr_c = np.bincount(cl, ktr[c.members], c.mass.size)
-                    krot_c = np.bincount(cl, krot[c.members] + k_lev * lever**2, c.mass.size)
-                    w2c = 2.0 * np.maximum(ktr_c / c.mass, krot_c / c.inertia.min(axis=1))
-                    w2 = np.concatenate([w2, w2c])
+                    cl = p.clump[member]
+                    ktr_c = np.bincount(cl, ktr[member], c.mass.size)
+                    krot_c = np.bincount(cl, rot[member], c.mass.size)
+                    w2 = np.concatenate([w2, 2.0 * np.maximum(ktr_c / c.mass, krot_c / c.inertia.min(axis=1))])
                 # viscous damping ζ narrows the stability limit ω dt < 2 to 2(√(1+ζ²) − ζ)
                 zeta = float(b.params[:, bondlib.B_ZETA].max())
                 self._bond_dt = 2.0 * math.pi / math.sqrt(float(w2.max())) * (math.sqrt(1.0 + zeta**2) - zeta)

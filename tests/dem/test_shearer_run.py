@@ -239,3 +239,24 @@ def test_the_carried_count_only_grows_and_is_reported(smoke_run):
     rows = list(csv.DictReader((out / "timeseries.csv").open()))
     carried = [int(r["n_carried_away"]) for r in rows]
     assert carried == sorted(carried) and s["n_carried_away"] == carried[-1]
+
+
+def test_a_lump_wall_run_counts_each_lump_whole(tmp_path, monkeypatch):
+    """coal.shape = "pyramid": the wall is bonded five-sphere lumps, and every member of a lump
+    carries the lump's zone and fate (the metrics read lumps as bodies), so each count of cut,
+    loaded or lost particles is five times a count of lumps; masses are the lumps' own."""
+    monkeypatch.setenv("DRUMOPT_CACHE", str(tmp_path))  # a fresh packing of ~270 25-mm lumps
+    s = run_scenario({"preset": "smoke", "loading_mode": "ejection", "coal.shape": "pyramid",
+                      "coal.model": "table1-pyramid", "coal.radius": 0.025, "metrics.bulk_density": 650.0,
+                      "run.duration": 0.4, "metrics.steady_window_start": 0.2, "metrics.steady_window_end": 0.4},
+                     seed=0)
+    assert s["status"] == "finished" and s["build"]["coal"]["shape"] == "pyramid"
+    assert s["n_particles"] == 5 * (s["build"]["n_bodies_wall"] + s["build"]["n_gap_fill"] // 5)
+    f = s["fate"]
+    assert f["n_cut"] > 0 and f["n_cut"] % 5 == 0
+    for part in ("run", "window"):
+        assert all(v % 5 == 0 for v in f[part]["count"].values()), f[part]["count"]
+    # a lump of r_eq 25 mm (± 10 %) weighs 0.084 kg (ρ 4/3 π r³, 0.061–0.11): the cut mass is whole lumps'
+    lump = 1280.0 * 4.0 / 3.0 * np.pi * 0.025**3
+    n_lumps = sum(f["run"]["count"].values()) / 5
+    assert 0.75 * lump < sum(f["run"]["mass"].values()) / n_lumps < 1.3 * lump
