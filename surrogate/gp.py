@@ -447,11 +447,15 @@ class GPSurrogate(BaseEstimator):
             return 1.0
         return consistency_scale(np.concatenate(residual), np.concatenate(latent), np.concatenate(noise))
 
-    def _centre_point(self) -> np.ndarray:
-        """Design row at the box centre (first level of each categorical)."""
+    def _centre_row(self) -> dict:
+        """The design at the box centre, first level of each categorical (a dict of inputs)."""
         row = {n: (lo + hi) / 2 for n, (lo, hi) in self.bounds_.items()}
         row.update({n: lev[0] for n, lev in self.categories_.items()})
-        return self._encode(pd.DataFrame([row]))
+        return row
+
+    def _centre_point(self) -> np.ndarray:
+        """:meth:`_centre_row`, encoded."""
+        return self._encode(pd.DataFrame([self._centre_row()]))
 
     def _mode_correlation(self, signal) -> float | None:
         """Mean latent correlation between different levels of the first categorical, at the centre."""
@@ -460,8 +464,7 @@ class GPSurrogate(BaseEstimator):
         name, levels = next(iter(self.categories_.items()))
         if len(levels) < 2:
             return None
-        base = {n: (lo + hi) / 2 for n, (lo, hi) in self.bounds_.items()}
-        base.update({n: lev[0] for n, lev in self.categories_.items()})
+        base = self._centre_row()
         rows = pd.DataFrame([{**base, name: lev} for lev in levels])
         K = signal(self._encode(rows))
         d = np.sqrt(np.diag(K))
@@ -560,7 +563,7 @@ class GPSurrogate(BaseEstimator):
                      for lev in levels]
             corr += [np.corrcoef(m, means[-1])[0, 1] if np.std(m) > 0 else 0.0 for m in means]
         corr /= len(modes)
-        X = self._encode(pd.DataFrame([{**base.iloc[0].to_dict(), name: lev} for lev in levels]))
+        X = self._encode(pd.DataFrame([{**self._centre_row(), name: lev} for lev in levels]))  # noise: per level only
         noise = np.sqrt(gpr.kernel_.k2.diag(X)) * scale
         return ({lev: float(c) for lev, c in zip(levels, corr)},
                 {lev: float(v) for lev, v in zip(levels, noise)})
