@@ -194,6 +194,22 @@ def test_ejection_loads_more_than_pushing_at_the_same_drum(cache):
     assert ej["loading_rate"] - pu["loading_rate"] > h, (ej["loading_rate"], pu["loading_rate"], h)
 
 
+@pytest.mark.slow
+def test_full_scale_screw_chokes_at_the_largest_barrel(cache):
+    """Full scale (`paper`, ejection, α 15°, 10-s cut; two runs of ~35–50 min each on one core):
+    a helical conveyor chokes once its fill ratio ψ ∝ 1 / ((1 − (Dg/Dy)²) tan α) passes ~0.3–0.4
+    (docs/shearer.md: ψ 0.08–0.25 at Dg/Dy ≤ 0.79, 0.68–0.86 at 0.94). So at Dg/Dy 850/900 the
+    steady loading rate lies below that at 0.49 by more than both 95 % intervals' half-widths
+    together, and so does the axial velocity. (The seeds are the full-scale sweep's,
+    `studies/paper_sweep.toml`, whose runs gave 80.6 % [79.1, 82.1] and 55.4 % [53.2, 57.6].)"""
+    runs = [run_scenario({"preset": "paper", "loading_mode": "ejection", "barrel_ratio": br, "helical_angle": 15.0},
+                         seed=seed) for br, seed in ((0.4861111111111111, 2454031904), (0.9444444444444444, 1414150138))]
+    mid, big = runs
+    h = sum(0.5 * (s["loading_rate_interval"][1] - s["loading_rate_interval"][0]) for s in runs)
+    assert mid["loading_rate"] - big["loading_rate"] > h, (mid["loading_rate"], big["loading_rate"], h)
+    assert big["axial_velocity"] < 0.8 * mid["axial_velocity"]
+
+
 def test_the_chain_carries_off_the_coal_in_the_groove_and_it_stays_loaded():
     """conveyor.carries_away: a free particle whose centre is in the groove (between the
     sidewalls' inner faces, below the near sidewall's top) is taken out at the sample — frozen,
