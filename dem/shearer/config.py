@@ -664,6 +664,10 @@ def validate(cfg: ShearerConfig) -> None:
         if shape != cfg.coal.shape:
             errors.append(f"coal.model {cfg.coal.model!r} is calibrated for {shape} particles, "
                           f"but coal.shape is {cfg.coal.shape!r}")
+        if not math.isclose(named.radius_spread, cfg.coal.radius_spread, rel_tol=0.0, abs_tol=1e-12):
+            errors.append(f"coal.model {cfg.coal.model!r} is calibrated for sizes r(1 ± {named.radius_spread:g}), but "
+                          f"coal.radius_spread is {cfg.coal.radius_spread:g}: set coal.radius_spread = "
+                          f"{named.radius_spread:g} (the particle the calibration heaped)")
     if cfg.loading_mode not in LOADING_MODES:
         errors.append(f"loading_mode must be one of {', '.join(LOADING_MODES)}, got {cfg.loading_mode!r}")
     for key, (lo, hi, lo_inc, hi_inc) in _RANGES.items():

@@ -59,7 +59,7 @@ def lump_cfg(tmp_path, monkeypatch):
     monkeypatch.setenv("DRUMOPT_CACHE", str(tmp_path))
     # ~270 pyramid lumps of 25 mm (volume-equivalent): a small wall, quickly settled
     return resolve("smoke", {"coal.radius": 0.025, "coal.shape": "pyramid", "coal.model": "table1-pyramid",
-                             "metrics.bulk_density": 650.0})
+                             "coal.radius_spread": 0.0, "metrics.bulk_density": 650.0})
 
 
 def _members(pk, cfg, gravity=(0.0, 0.0, 0.0)):

@@ -110,6 +110,10 @@ def test_overrides_parse_and_apply_in_every_form():
     ({"run.duration": 120.0, "metrics.steady_window_end": 100.0}, "coal_wall.length", ">= 4.32"),
     ({"drum.start_engagement": 1.2}, "drum.start_engagement", "[0, 1]"),
     ({"coal.model": "table1-epsd2"}, "metrics.bulk_density", "has none"),  # no measured pour: say so
+    ({"coal.shape": "pyramid"}, "coal.model 'coal-calibrated'", "calibrated for sphere particles"),
+    ({"coal.shape": "cube"}, "coal.shape", "sphere, pyramid, straight, square"),
+    ({"coal.shape": "pyramid", "coal.model": "table1-pyramid", "metrics.bulk_density": 650.0},
+     "coal.radius_spread", "set coal.radius_spread = 0"),  # the lump the heap calibrated has one size
     ({"drum.start_embedment": 0.2}, "drum.start_embedment", "replaced by drum.start_engagement"),
     ({"drum.width": -0.9}, "drum.width", "> 0"),
     ({"drum.vane_thickness": 0}, "drum.vane_thickness", "> 0"),

@@ -263,8 +263,9 @@ def test_a_lump_wall_run_counts_each_lump_whole(tmp_path, monkeypatch):
     loaded or lost particles is five times a count of lumps; masses are the lumps' own."""
     monkeypatch.setenv("DRUMOPT_CACHE", str(tmp_path))  # a fresh packing of ~270 25-mm lumps
     s = run_scenario({"preset": "smoke", "loading_mode": "ejection", "coal.shape": "pyramid",
-                      "coal.model": "table1-pyramid", "coal.radius": 0.025, "metrics.bulk_density": 650.0,
-                      "run.duration": 0.4, "metrics.steady_window_start": 0.2, "metrics.steady_window_end": 0.4},
+                      "coal.model": "table1-pyramid", "coal.radius": 0.025, "coal.radius_spread": 0.0,
+                      "metrics.bulk_density": 650.0,
+                      "run.duration": 1.0, "metrics.steady_window_start": 0.5, "metrics.steady_window_end": 1.0},
                      seed=0)
     assert s["status"] == "finished" and s["build"]["coal"]["shape"] == "pyramid"
     assert s["n_particles"] == 5 * (s["build"]["n_bodies_wall"] + s["build"]["n_gap_fill"] // 5)
