@@ -202,15 +202,16 @@ class MetricsConfig:
 class CoalConfig:
     """Coal particles (docs/design.md §3.1): material, size and the named coal whose contact coefficients
     and rolling law they take (``model``, :mod:`dem.coals`; default ``coal-calibrated``, the
-    coal whose heap `drumopt calibrate fit` matched to the source study's 37.8°). The named
-    coal's particle shape must be ``shape``.
+    coal whose heap `drumopt calibrate fit` matched to the source study's 37.8°). A named coal
+    is a particle: its shape and size spread must be ``shape`` and ``radius_spread``, which
+    default to the named coal's when ``coal.model`` is given (:func:`resolve`).
 
     ``youngs_modulus`` is the *reduced* stiffness of DEM practice (the seed's coal is
     4.25 GPa): 1e8 Pa makes the time step ~6.5x longer, and the metrics here are about
     particle transport, not contact stresses. It is reported in every summary."""
 
     model: str = "coal-calibrated"  # named coal (dem.coals): rolling law and friction pairs, calibrated to the heap
-    shape: str = "sphere"  # particle shape: "sphere" or a lump of dem.clumps.SHAPES ("pyramid": the source study's)
+    shape: str = "sphere"  # "sphere" or a lump of dem.clumps.SHAPES ("pyramid": the source study's)
     radius: float = 0.015  # volume-equivalent radius of a lump, m
     radius_spread: float = 0.10  # radii uniform in radius × (1 ± spread)
     density: float = 1280.0  # kg/m³
@@ -622,12 +623,29 @@ def resolve(preset: str = "paper", overrides: Mapping[str, Any] | Iterable[str] 
     if preset not in PRESETS:
         raise ConfigError(f"unknown shearer preset {preset!r}; choose one of {', '.join(PRESETS)}")
     flat = _flatten(PRESETS[preset])
-    flat.update(_normalise_overrides(overrides))
+    given = _normalise_overrides(overrides)
+    flat.update(given)
+    _particle_of_model(flat, given)
     if flat.pop("preset", preset) != preset:
         raise ConfigError(f"overrides may not change the preset (resolving {preset!r}); pass it as preset")
     if loading_mode is not None:
         flat["loading_mode"] = loading_mode
     return _apply(ShearerConfig(preset=preset), flat)
+
+
+def _particle_of_model(flat: dict, given: Mapping[str, Any]) -> None:
+    """A named coal is a particle: when ``coal.model`` is given, ``coal.shape`` and
+    ``coal.radius_spread`` default to the named coal's (unless given too; :func:`validate`
+    then checks that they agree)."""
+    from ..coals import coal_names, load_coal
+
+    model = given.get("coal.model")
+    if not isinstance(model, str) or model not in coal_names():
+        return  # validate() names the bad value
+    named = load_coal(model)
+    for key, value in (("coal.shape", named.shape), ("coal.radius_spread", named.radius_spread)):
+        if key not in given:
+            flat[key] = value
 
 
 # --------------------------------------------------------------------------- validation

@@ -94,6 +94,15 @@ def test_overrides_parse_and_apply_in_every_form():
         resolve("huge")
 
 
+def test_a_named_coal_brings_its_particle():
+    """coal.model alone sets the particle the named coal was calibrated on (shape and size spread);
+    the sphere default is untouched."""
+    lump = resolve("smoke", {"coal.model": "table1-pyramid", "metrics.bulk_density": 650.0}).coal
+    assert (lump.shape, lump.radius_spread) == ("pyramid", 0.0)
+    default = resolve("smoke").coal
+    assert (default.model, default.shape, default.radius_spread) == ("coal-calibrated", "sphere", 0.1)
+
+
 @pytest.mark.parametrize("overrides, key, allowed", [
     ({"drum.barrel_ratio": 1.0}, "drum.barrel_ratio", "(0, 1)"),  # Dg = Dy
     ({"drum.barrel_ratio": 1.2}, "drum.barrel_ratio", "(0, 1)"),  # Dg > Dy
@@ -112,7 +121,7 @@ def test_overrides_parse_and_apply_in_every_form():
     ({"coal.model": "table1-epsd2"}, "metrics.bulk_density", "has none"),  # no measured pour: say so
     ({"coal.shape": "pyramid"}, "coal.model 'coal-calibrated'", "calibrated for sphere particles"),
     ({"coal.shape": "cube"}, "coal.shape", "sphere, pyramid, straight, square"),
-    ({"coal.shape": "pyramid", "coal.model": "table1-pyramid", "metrics.bulk_density": 650.0},
+    ({"coal.model": "table1-pyramid", "coal.radius_spread": 0.1, "metrics.bulk_density": 650.0},
      "coal.radius_spread", "set coal.radius_spread = 0"),  # the lump the heap calibrated has one size
     ({"drum.start_embedment": 0.2}, "drum.start_embedment", "replaced by drum.start_engagement"),
     ({"drum.width": -0.9}, "drum.width", "> 0"),
