@@ -152,8 +152,8 @@ def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
     # would trap particles between it and the pick tips)
     lo, hi = cfg.coal_wall_bounds
     sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal", name="seam back")
-    sim.add_plane(point=(0.0, 0.0, hi[2] + 6.0 * float(pk.radii[keep].max())), normal=(0.0, 0.0, -1.0), material="steel",
-                  name="roof")
+    roof = hi[2] + 6.0 * float(pk.radii[keep].max())
+    sim.add_plane(point=(0.0, 0.0, roof), normal=(0.0, 0.0, -1.0), material="steel", name="roof")
     info = {"coal": {"model": coal.name, "shape": coal.shape, "rolling_model": coal.rolling_model,
                      "coal_coal": dataclasses.asdict(coal.coal_coal), "coal_steel": dataclasses.asdict(coal.coal_steel),
                      "repose_angle_deg": coal.calibration.get("angle_deg")},

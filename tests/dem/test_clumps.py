@@ -412,22 +412,17 @@ def test_bond_time_step_of_bonded_clumps_bounds_their_rotation():
     sim = _soft(Simulation(gravity=(0, 0, 0), dt_fraction=0.3, rolling_model="none"))
     sim.add_clumps([[0.0, 0.0, 0.0]], "pyramid", material="soft")
     x = sim.positions
-    top = x[:, 2].max() - x[:, 2].min()
-    # the second pyramid upside down, apex to apex, touching
+    # the second pyramid upside down (half a turn about x), apex to apex, touching
     r = sim.radii[0]
-    sim.add_clumps([[0.0, 0.0, 2 * (x[4, 2] + r) - 0.0]], "pyramid", material="soft",
-                   orientations=[[0.0, 1.0, 0.0, 0.0]])
-    assert top > 0
+    sim.add_clumps([[0.0, 0.0, 2 * (x[4, 2] + r)]], "pyramid", material="soft", orientations=[[0.0, 1.0, 0.0, 0.0]])
     nb = sim.add_bonds(normal_strength=1e12, shear_strength=1e12, gap=0.01 * r)
     assert nb >= 1
-    p = sim._p
-    b = sim._bonds
-    # the translational-only bound that ignoring the members' levers would give
-    from dem import bonds as bondlib
-    rb = b.params[:, bondlib.B_RADIUS]
-    k_lin = b.params[:, bondlib.B_KN] * np.pi * rb**2
-    w2_tr = 2.0 * (np.bincount(b.i, k_lin, sim.n_particles) + np.bincount(b.j, k_lin, sim.n_particles)) * p.inv_mass
-    dt_tr = 2.0 * np.pi / np.sqrt(w2_tr.max())
+    # the translational bound alone (each clump's bonds over its mass) is longer: rotation binds
+    b = sim.bonds
+    rb = b["radius"]
+    kn = SOFT.youngs_modulus / (2 * r)  # the bonds' default normal stiffness per area, Ē/(R1 + R2)
+    k_lin = kn * np.pi * rb**2
+    dt_tr = 2.0 * np.pi / np.sqrt(2.0 * k_lin.sum() / sim.clump_masses.min())
     assert sim.bond_time_step < dt_tr
     sim.set_clump_angular_velocities([[5.0, 2.0, 1.0], [-5.0, -2.0, 1.0]])
     sim.set_clump_velocities([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]])
