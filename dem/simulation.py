@@ -21,7 +21,7 @@ from .geometry.mesh import MeshTopology
 from .materials import Interaction, Material, MaterialTable, rayleigh_time
 from . import bonds as bondlib
 from .state import N_STATE, Bonds, ClumpArrays, ParticleArrays, empty_bonds, empty_clumps, empty_pair_list, empty_wall_slots
-from .walls import Cylinder, Mesh, Motion, Plane, pack_walls, unit3, vec3
+from .walls import KERNEL_ORDER, Cylinder, Mesh, Motion, Plane, kernel_ids, pack_walls, unit3, vec3
 
 
 SMALL_SYSTEM = neighbour.MIN_PARALLEL_FREE  # free particles below which a run uses one thread (2000)
@@ -513,12 +513,18 @@ class Simulation:
         return self._add_wall(wall)
 
     def _add_wall(self, wall) -> int:
+        old = kernel_ids(self.walls)
         self.walls.append(wall)
         self._wall_arrays = None
         self._limits = None
-        # wall object ids change when walls are added: start wall histories afresh
-        n = self.n_particles
-        self._slots = (empty_wall_slots(n, engine.MAX_WALL_CONTACTS), empty_wall_slots(n, engine.MAX_WALL_CONTACTS))
+        # a new wall shifts the kernels' ids of the walls of later kinds (planes, cylinders,
+        # meshes): renumber the contacts in the slots, so every wall keeps its contact history
+        remap = np.empty(old.size, np.int64)
+        remap[old] = kernel_ids(self.walls)[:-1]
+        n, k = self.n_particles, engine.MAX_WALL_CONTACTS
+        for s in self._slots:
+            used = ((np.arange(k * n) // max(n, 1)) < np.tile(s.count, k)) & (s.obj >= 0) & (s.obj < old.size)
+            s.obj[used] = remap[s.obj[used]]
         self._need_forces = True
         return len(self.walls) - 1
 
@@ -968,7 +974,7 @@ class Simulation:
         """``(label, wall)`` in the kernels' wall-object order: planes, then cylinders, then meshes
         (:func:`dem.walls.pack_walls`); a wall's label is its name, else its kind and index."""
         out = []
-        for kind, t in (("plane", Plane), ("cylinder", Cylinder), ("mesh", Mesh)):
+        for kind, t in zip(("plane", "cylinder", "mesh"), KERNEL_ORDER):
             ws = [w for w in self.walls if isinstance(w, t)]
             out += [(w.name or f"{kind} {k}", w) for k, w in enumerate(ws)]
         return out

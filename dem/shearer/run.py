@@ -212,6 +212,18 @@ class _Bodies:
         return b
 
 
+def _park_pitch(sim) -> float:
+    """Parking slots' spacing (m): 2.2 × the largest body's bounding radius (a sphere's radius;
+    a clump's farthest member surface from its centre)."""
+    r = sim.radii
+    clump = sim.particle_clumps
+    if (clump >= 0).any():
+        members = clump >= 0
+        lever = np.linalg.norm(sim.positions[members] - sim.clump_positions[clump[members]], axis=1)
+        r = np.concatenate([r[~members], lever + r[members]])
+    return 2.2 * float(r.max())
+
+
 def _park(sim, ids: np.ndarray, first: int, x0: float, y0: float, pitch: float, rows: int = 1) -> int:
     """Hold the bodies of particles ``ids`` (spheres, or whole lumps) and park them below the
     floor, out of everyone's way: one body per slot ``first``, ``first + 1``, … of a grid
@@ -247,13 +259,13 @@ class _Crusher:
     the run. A lump is taken out whole when any of its members is.
     """
 
-    def __init__(self, sim, cfg: ShearerConfig, limit: int, pitch: float) -> None:
+    def __init__(self, sim, cfg: ShearerConfig, limit: int, pitch: float | None = None) -> None:
         self.ids: list[int] = []
         self.escaped: list[int] = []  # left the domain (thrown far off the scene): fate "other"
         self.events: list[dict[str, Any]] = []
         self.limit = limit
         self.slots = 0
-        self.pitch = pitch
+        self.pitch = _park_pitch(sim) if pitch is None else pitch
         self.x0 = cfg.coal_wall_bounds[0][0]
         self.y = 0.5 * cfg.coal_wall.depth
 
@@ -323,13 +335,13 @@ class _Chain:
     every sample: the idealisation of a chain that clears it faster than the drum fills it
     (a real face conveyor also carries coal from upstream past the drum)."""
 
-    def __init__(self, sim, cfg: ShearerConfig, zones: metrics.Zones, pitch: float) -> None:
+    def __init__(self, sim, cfg: ShearerConfig, zones: metrics.Zones, pitch: float | None = None) -> None:
         self.enabled = bool(cfg.conveyor.carries_away)
         self.ids: list[int] = []
         self.slots = 0
         self.y = zones.conveyor_y
         self.top = cfg.conveyor.sidewall_height
-        self.pitch = pitch
+        self.pitch = _park_pitch(sim) if pitch is None else pitch
         self.x0 = cfg.coal_wall_bounds[0][0]
 
     def advance(self, sim, bodies: _Bodies, exclude: np.ndarray) -> None:
@@ -444,7 +456,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     origin = bodies.positions(sim)
     bonds0 = bodies.bonds(sim, intact=False)
     r_max = float(bodies.radius.max())
-    pitch = 2.2 * float(coal_wall.bounding_radii(cfg, bodies.radius).max())  # parking slots: one body each
+    pitch = _park_pitch(sim)  # parking slots: one body each
     margin = cfg.run.activation_margin * 2.0 * r_max
     interval = cfg.run.sample_interval
     n_samples = max(1, int(round(cfg.run.duration / interval)))

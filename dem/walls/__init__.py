@@ -136,6 +136,22 @@ def _mesh_grid(topo: MeshTopology, margin: float, max_cells: int = 2_000_000):
     return lo, h, dims, ptr, np.ascontiguousarray(tri[order])
 
 
+KERNEL_ORDER = (Plane, Cylinder, Mesh)  # the kernels' wall-object order (pack_walls)
+
+
+def kernel_ids(walls: list) -> np.ndarray:
+    """The wall-object id the kernels give each of ``walls`` (in their order): planes first,
+    then cylinders, then meshes, each kind in order of addition (:func:`pack_walls`)."""
+    ids = np.empty(len(walls), np.int64)
+    k = 0
+    for kind in KERNEL_ORDER:
+        for w, wall in enumerate(walls):
+            if isinstance(wall, kind):
+                ids[w] = k
+                k += 1
+    return ids
+
+
 def pack_walls(walls: list, margin: float) -> WallArrays:
     """Pack wall specs into kernel arrays; ``margin`` (m) = largest particle radius + slack."""
     bodies: list[Motion] = []

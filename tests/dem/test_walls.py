@@ -359,3 +359,40 @@ def test_stl_mesh_gives_the_same_result_as_arrays(tmp_path, binary):
     assert sim.walls[k].name == path.name
     got = _record(sim, steps, every)
     np.testing.assert_array_equal(got, ref)
+
+
+def _held_on_a_slope(add_cylinder_at: int | None, steps: int = 4000, forget: bool = False):
+    """A sphere at rest on a plane tilted 10° (static friction holds it: its tangential spring
+    is loaded) with a mesh floor under it; a cylinder far away is added before step 0 or after
+    ``add_cylinder_at`` steps. ``forget`` clears the wall histories there (what adding a wall
+    used to do)."""
+    sim = Simulation(gravity=(G * math.sin(math.radians(10.0)), 0.0, -G * math.cos(math.radians(10.0))), dt=2e-6)
+    sim.add_material(Material("coal", density=COAL.density, youngs_modulus=1e8, poisson_ratio=0.3))
+    sim.set_interaction("coal", "steel", Interaction(0.5, 0.6, 0.0))
+    sim.add_spheres([[0.0, 0.0, R]], R)
+    sim.add_mesh(*plane_mesh((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.2, 2), name="floor")
+    far = dict(radius=0.05, point=(5.0, 5.0, 0.0), axis=(0.0, 0.0, 1.0), inside=False)
+    if add_cylinder_at is None:
+        sim.add_cylinder(**far)
+        sim.run(steps=steps)
+        return sim
+    sim.run(steps=add_cylinder_at)
+    sim.add_cylinder(**far)
+    if forget:
+        for s in sim._slots:
+            s.count[:] = 0
+    sim.run(steps=steps - add_cylinder_at)
+    return sim
+
+
+def test_adding_a_wall_keeps_the_other_walls_contact_histories():
+    """A wall added mid-run renumbers the kernels' wall ids (cylinders come before meshes), but
+    every contact keeps its history: the run is the one with the wall there from the start (to
+    round-off: the forces are recomputed at the add), whereas a forgotten tangential spring lets
+    the held sphere slip while it reloads."""
+    ref = _held_on_a_slope(None)
+    late = _held_on_a_slope(2000)
+    np.testing.assert_allclose(late.positions, ref.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(late.velocities, ref.velocities, rtol=0, atol=1e-9)
+    forgot = _held_on_a_slope(2000, forget=True)
+    assert np.linalg.norm(forgot.positions - ref.positions) > 1e-8
