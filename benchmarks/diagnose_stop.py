@@ -7,7 +7,8 @@ its speed and force, and the history. Reads 0.2.0's internals (``sim.walls``, ``
     git worktree add /tmp/wt_020 4810347
     PYTHONPATH=/tmp/wt_020 python benchmarks/diagnose_stop.py pushing 0.67 1 882 0.43 out.json
 
-(benchmarks/results/diagnose_stop_pushing_067_seed1.json is that command's output.)
+(benchmarks/results/diagnose_stop_*.json: that command's output, and that of
+``ejection 0.94 1 5475 3.25``.)
 """
 import json
 import sys
