@@ -18,6 +18,7 @@ import numpy as np
 
 import dem.shearer.run as R
 from dem.simulation import SimulationError
+from dem.walls.kernels import closest_point_triangle
 
 mode, br, seed, watch, t_watch, out = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5]), sys.argv[6]
 CHUNK = 10
@@ -26,24 +27,11 @@ state = {}
 
 
 def closest_on_triangles(p, tri):
-    """Distance (m) from point p to each triangle (m, 3, 3): the projection onto the plane when it
-    falls inside the triangle, else the nearest point of its three edges."""
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    n = np.cross(b - a, c - a)
-    n /= np.linalg.norm(n, axis=1)[:, None]
-    q = p - ((p - a) * n).sum(1)[:, None] * n
-    inside = np.ones(len(tri), bool)
-    for u, v in ((a, b), (b, c), (c, a)):
-        inside &= (np.cross(v - u, q - u) * n).sum(1) >= 0
-
-    def seg(x, y):
-        t = np.clip(((p - x) * (y - x)).sum(1) / np.maximum(((y - x) ** 2).sum(1), 1e-300), 0, 1)
-        return x + (y - x) * t[:, None]
-
-    d = np.stack([np.linalg.norm(q - p, axis=1), *(np.linalg.norm(seg(u, v) - p, axis=1)
-                                                   for u, v in ((a, b), (b, c), (c, a)))])
-    d[0][~inside] = np.inf
-    return d.min(0)
+    """Distance (m) from point p to each triangle (m, 3, 3), by the engine's own closest-point
+    test (:func:`dem.walls.kernels.closest_point_triangle`, Ericson §5.1.5)."""
+    tri = np.ascontiguousarray(tri, dtype=np.float64)
+    q = np.array([closest_point_triangle(p[0], p[1], p[2], tri, t)[:3] for t in range(len(tri))])
+    return np.linalg.norm(q - p, axis=1)
 
 
 def report(sim):

@@ -220,6 +220,13 @@ class Shape:
         self.radii = radii
         self.r_eq = (3.0 * vol / (4.0 * math.pi)) ** (1.0 / 3.0)
 
+    @property
+    def bound_radius(self) -> float:
+        """The radius of the sphere about the centre of mass that holds the shape (its farthest
+        member surface), in the shape's units: a clump of volume-equivalent radius ``s`` has
+        the bounding radius ``s / r_eq × bound_radius`` (m)."""
+        return float(np.max(np.linalg.norm(self.offsets, axis=1) + self.radii))
+
 
 @lru_cache(maxsize=None)
 def named_shape(name: str) -> Shape:

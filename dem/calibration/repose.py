@@ -145,7 +145,7 @@ def _particle_bound(coal: CoalModel, scale: float) -> float:
     if coal.shape == "sphere":
         return scale * (1.0 + coal.radius_spread)
     shape = named_shape(coal.shape)
-    return scale / shape.r_eq * float((np.linalg.norm(shape.offsets, axis=1) + shape.radii).max())
+    return scale / shape.r_eq * shape.bound_radius
 
 
 def build_heap(particles: int = 500, seed: int = 0, youngs_modulus: float = DEFAULT_YOUNGS_MODULUS,

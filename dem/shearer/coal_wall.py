@@ -34,10 +34,9 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
-
-from typing import NamedTuple
 
 from ..io.atomic import atomic_write
 from .config import ShearerConfig
@@ -111,7 +110,7 @@ def bounding_radii(cfg: ShearerConfig, radii: np.ndarray) -> np.ndarray:
     from ..clumps import resolve_shape
 
     sh, _ = resolve_shape(cfg.coal.shape)
-    return np.asarray(radii) * float(np.max(np.linalg.norm(sh.offsets, axis=1) + sh.radii)) / sh.r_eq
+    return np.asarray(radii) * sh.bound_radius / sh.r_eq
 
 
 def _info(cached: bool, wall_s: float, rel: np.ndarray, rad: np.ndarray, key: dict) -> dict:
@@ -131,8 +130,7 @@ def _settle(key: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     r0, spread = key["radius"], key["spread"]
     shape = key.get("shape", "sphere")
     sh, _ = resolve_shape(shape)
-    bound = float(np.max(np.linalg.norm(sh.offsets, axis=1) + sh.radii)) / sh.r_eq  # bounding / r_eq
-    rmax = r0 * (1.0 + spread) * bound
+    rmax = r0 * (1.0 + spread) * (sh.bound_radius / sh.r_eq)
     rng = np.random.default_rng([key["seed"], 0xC0A1])
     a = 2.0 * rmax * 1.02  # lattice spacing: no two bodies touch at the start
     nx, ny = max(1, int(lx / a)), max(1, int(ly / a))
@@ -177,15 +175,16 @@ def _settle(key: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     body = sim.particle_clumps
     keep = np.ones(sim.n_clumps, bool)
     np.logical_and.at(keep, body, inside)  # a lump stays when every member is inside
-    return _shrink_lumps(sim.clump_positions[keep], rad[keep], sim.clump_orientations[keep], sh, lx, ly)
+    centre, quat = sim.clump_positions[keep], sim.clump_orientations[keep]
+    return centre, _shrink_lumps(centre, rad[keep], quat, sh, lx, ly), quat
 
 
 def _shrink_lumps(centre: np.ndarray, r_eq: np.ndarray, quat: np.ndarray, sh, lx: float, ly: float,
-                  sweeps: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Lumps (centres m, volume-equivalent radii m, orientations) each scaled about its centre
-    until no member overlaps a member of another lump, the floor or the side planes: touching,
-    stress-free (the lumps' analogue of :func:`_shrink_overlaps`). Returns (centres, radii,
-    orientations)."""
+                  sweeps: int = 8) -> np.ndarray:
+    """Volume-equivalent radii (m) of lumps (centres m, radii ``r_eq`` m, orientations ``quat``)
+    each scaled about its centre, orientation kept, until no member overlaps a member of another
+    lump, the floor or the side planes: touching, stress-free (the lumps' analogue of
+    :func:`_shrink_overlaps`)."""
     from ..bonds import find_bond_pairs
     from ..clumps import quat_mul, quat_to_matrix
 
@@ -211,7 +210,7 @@ def _shrink_lumps(centre: np.ndarray, r_eq: np.ndarray, quat: np.ndarray, sh, lx
         per_lump = np.zeros(r.size)
         np.maximum.at(per_lump, owner, worst / mr)  # the largest overlap of a lump's members, in their radii
         r *= 1.0 - per_lump * 1.000001
-    return centre, r, quat
+    return r
 
 
 def _shrink_overlaps(p: np.ndarray, r: np.ndarray, lx: float, ly: float) -> np.ndarray:

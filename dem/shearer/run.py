@@ -279,9 +279,10 @@ class _Crusher:
                 bad = np.flatnonzero(~(sim.danger <= 1.0))
                 pos, vel = sim.positions[bad], sim.velocities[bad]
                 lim = sim.stability_limits
+                body = sim.whole_bodies(bad)  # a lump is taken out whole
                 ok = (bad.size > 0 and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
                       and np.all(np.linalg.norm(vel, axis=1) <= lim["max_speed"])
-                      and len(self.ids) + sim.whole_bodies(bad).size <= self.limit)
+                      and len(self.ids) + body.size <= self.limit)
                 if not ok:
                     raise
                 lo, hi = lim["domain"]
@@ -293,7 +294,6 @@ class _Crusher:
                     raise
                 self.events.extend(dict(g, time=sim.time) for g in found)
                 self.escaped.extend(int(i) for i in sim.whole_bodies(bad[outside]))
-                body = sim.whole_bodies(bad)
                 self.slots += _park(sim, body, self.slots, self.x0, self.y, self.pitch)
                 self.ids.extend(int(i) for i in body)
 
