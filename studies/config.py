@@ -181,7 +181,10 @@ class OptimiseSection:
     level of the predicted interval a confirmation must fall in; with ``indifference`` > 0 (a
     margin in objective units, e.g. points of loading rate) a group also stops when the
     surrogate is confident that moving from the confirmed design gains less than that
-    (:mod:`optimise.confirm`).
+    (:mod:`optimise.confirm`). ``infill`` rounds (0: none) come between the design of experiments
+    and the confirmations: each runs one design per group, at the design *and fidelity* of the
+    largest expected improvement per stated core-second (:mod:`optimise.infill`), keeping back
+    what one round of confirmations costs.
     """
 
     objective: str = "loading_rate"
@@ -194,6 +197,7 @@ class OptimiseSection:
     tolerance: float = 0.02
     confidence: float = 0.95
     indifference: float = 0.0
+    infill: int = 0
     budget: int = 40
     budget_core_s: float = 0.0
     max_iterations: int = 8
@@ -292,6 +296,9 @@ class StudyConfig:
         d = self.to_dict()
         d.pop("execution", None)
         d.pop("outputs", None)
+        for section, key, default in _NEWER_KEYS:  # at their default: the hash of the releases before them
+            if d[section].get(key) == default:
+                d[section].pop(key)
         return hashlib.sha256(canonical_json(d).encode()).hexdigest()
 
     def with_execution(self, **changes: Any) -> "StudyConfig":
@@ -301,6 +308,11 @@ class StudyConfig:
         data["execution"].update(changes)
         return parse_config(_strip_nones(data))
 
+
+
+# keys added after 0.5.0, left out of the results hash at their default so that results
+# directories of earlier studies still resume
+_NEWER_KEYS = (("optimise", "infill", 0),)
 
 
 def canonical_json(obj: Any) -> str:
@@ -659,6 +671,7 @@ def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig
         tolerance=t.get("tolerance", "float", 0.02, check=_between_open(0, 1)),
         confidence=t.get("confidence", "float", 0.95, check=_between_open(0, 1)),
         indifference=t.get("indifference", "float", 0.0, check=_ge(0)),
+        infill=t.get("infill", "int", 0, check=_ge(0)),
         budget=t.get("budget", "int", 40, check=_ge(1)),
         budget_core_s=t.get("budget_core_s", "float", 0.0, check=_ge(0)),
         max_iterations=t.get("max_iterations", "int", 8, check=_ge(1)),

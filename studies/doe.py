@@ -23,7 +23,7 @@ from studies.config import DesignSpace, DoeSection
 __all__ = ["unit_points", "design_points", "fidelity_points", "maximin_subset", "run_seed",
            "derive_seed", "STAGES"]
 
-STAGES = {"doe": 1, "confirm": 2, "search": 3, "pareto": 4, "surrogate": 5, "doe-fidelity": 6}
+STAGES = {"doe": 1, "confirm": 2, "search": 3, "pareto": 4, "surrogate": 5, "doe-fidelity": 6, "infill": 7}
 
 
 def unit_points(method: str, d: int, n: int, seed: int, scramble: bool = True,

@@ -283,6 +283,19 @@ def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[st
     return lines
 
 
+def _infill_lines(cfg: StudyConfig, runs: pd.DataFrame) -> list[str]:
+    """The cost-aware infill runs: how many, at which level (the choices: ``infill.csv``)."""
+    if cfg.optimise.infill <= 0:
+        return []
+    sub = runs[runs["stage"] == "infill"] if len(runs) and "stage" in runs else runs.iloc[0:0]
+    per = (sub["preset"].value_counts().to_dict() if len(sub) and "preset" in sub else {})
+    where = ", ".join(f"{per.get(p, 0)} at `{p}`" for p in cfg.presets) if cfg.fidelities else f"{len(sub)}"
+    return ["", "### Infill", "",
+            f"{len(sub)} infill runs in up to {cfg.optimise.infill} rounds ({where}), each at the design "
+            "and fidelity of the largest expected improvement per stated core-second (Huang et al.'s "
+            "augmented EI, `optimise.infill`); each choice and its terms are in `infill.csv`."]
+
+
 def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                  recs: pd.DataFrame, hist: pd.DataFrame, pareto: pd.DataFrame,
                  status: dict[str, str], manifest: dict[str, Any] | None = None) -> Path:
@@ -319,6 +332,7 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
         + f", at most {cfg.optimise.max_iterations} rounds",
     ]
     lines += _fidelity_lines(cfg, runs, model)
+    lines += _infill_lines(cfg, runs)
     if cfg.optimise.constraints:
         cons = "; ".join(f"{c.output} ∈ [{'' if c.min is None else c.min}, "
                          f"{'' if c.max is None else c.max}]" for c in cfg.optimise.constraints)

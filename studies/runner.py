@@ -12,6 +12,7 @@
     recommendations.csv     per group: design, predicted mean ± std, confirmed mean ± std, agreement
     confirmations.csv       every confirmed candidate of every iteration
     iterations.csv          the recommendation per group and iteration (convergence)
+    infill.csv              with optimise.infill: each infill run's design, fidelity and augmented EI
     pareto.csv              the Pareto set per group (when enabled)
     optuna.journal          the optuna studies (unless optimise.storage names another)
     plots/*.png, report.md
@@ -45,6 +46,7 @@ from typing import Any
 import pandas as pd
 
 from optimise.confirm import ConfirmationLoop, LoopSettings, Request
+from optimise.infill import choose_infill
 from optimise.search import Bound, Candidate, group_label, pareto_front, recommend
 from optimise.storage import open_storage
 from studies import report as _report
@@ -264,6 +266,7 @@ class StudyRunner:
         self._loop: ConfirmationLoop | None = None
         self._started = _now()
         self._evs: dict[str, Any] = {}  # one evaluator per preset (fidelity level)
+        self._infill_rows: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ the study
     def check_paths(self) -> None:
@@ -320,7 +323,9 @@ class StudyRunner:
             self._phase = "design of experiments"
             self._execute(self._plan_doe())
             failed_groups = self._failed_groups()
-            # 2. fit, search, confirm, refit ...
+            # 2. cost-aware infill (optimise.infill rounds)
+            self._infill(failed_groups)
+            # 3. fit, search, confirm, refit ...
             settings = LoopSettings(tolerance=cfg.optimise.tolerance,
                                     confidence=cfg.optimise.confidence,
                                     replicates=cfg.optimise.replicates, top_k=cfg.optimise.top_k,
@@ -350,7 +355,7 @@ class StudyRunner:
                 loop.tell([(req, self._outputs_of(spec)) for req, spec in zip(requests, specs)])
                 self._write_state("running")
             model = loop.model
-            # 3. outputs
+            # 4. outputs
             self._phase = "outputs"
             pareto = self._pareto(model, storage)
             storage.flush()
@@ -418,7 +423,7 @@ class StudyRunner:
               design: dict[str, Any], preset: str | None = None) -> RunSpec:
         cfg = self.cfg
         preset = preset or cfg.dem.preset
-        if preset == cfg.dem.preset:
+        if stage == "infill" or preset == cfg.dem.preset:  # an infill run's point is its level
             seed = run_seed(cfg.study.seed, stage, iteration, gi, point, replicate)
         else:  # a cheaper fidelity's design of experiments: its own seeds, by level
             seed = run_seed(cfg.study.seed, "doe-fidelity", cfg.presets.index(preset), gi, point, replicate)
@@ -447,6 +452,53 @@ class StudyRunner:
                         self.specs.append(s)
                         specs.append(s)
         return specs
+
+    def _infill(self, failed_groups: list[str]) -> None:
+        """``optimise.infill`` rounds of one run per group at the design and fidelity of the largest
+        augmented expected improvement per stated core-second (:mod:`optimise.infill`). Each round
+        keeps back the runs and core-seconds of one round of confirmations; a group the budget
+        cannot pay for is skipped."""
+        cfg, o = self.cfg, self.cfg.optimise
+        if o.infill <= 0:
+            return
+        groups = [(gi, g) for gi, g in enumerate(cfg.design.groups) if group_label(g) not in failed_groups]
+        reserve = len(groups) * o.replicates * o.top_k  # runs of one confirmation round
+        top_cost = cfg.run_cost(cfg.dem.preset) or 0.0
+        costs = {f.preset: f.cost for f in cfg.fidelities} or None
+        names = list(cfg.design.continuous) + list(cfg.design.categorical)
+        for rnd in range(o.infill):
+            self._phase = f"infill round {rnd}"
+            runs = self.runs_frame(ok_only=True)
+            model = self._fit(runs)
+            specs = []
+            for gi, group in groups:
+                if o.budget - len(self.specs) - reserve < 1:
+                    break
+                affordable = None
+                if cfg.fidelities and o.budget_core_s > 0:
+                    left = o.budget_core_s - self.spent_core_s() - reserve * top_cost
+                    affordable = [p for p in cfg.presets if cfg.run_cost(p) <= left + 1e-9]
+                observed = runs
+                for k, v in group.items():
+                    observed = observed[observed[k] == v]
+                choice = choose_infill(model, cfg.design.continuous, group, observed[names],
+                                       objective=o.objective, direction=o.direction,
+                                       levels=cfg.presets if cfg.fidelities else None, costs=costs,
+                                       affordable=affordable, constraints=self._bounds(),
+                                       seed=derive_seed(cfg.study.seed, STAGES["infill"], rnd, gi))
+                if choice is None:
+                    continue
+                level = choice.level or cfg.dem.preset
+                s = self._spec("infill", rnd, gi, cfg.presets.index(level), 0, {**choice.design, **group}, level)
+                self.specs.append(s)
+                specs.append(s)
+                self._infill_rows.append({"round": rnd, "run": s.run, "group": group_label(group),
+                                          **choice.row(), "preset": level})
+            if not specs:
+                break
+            self._execute(specs)
+            atomic_write_text(self.out / "infill.csv", pd.DataFrame(self._infill_rows).to_csv(index=False))
+            self._write_state("running")
 
     def _plan_confirmations(self, requests: list[Request]) -> list[RunSpec]:
         specs = []

@@ -5,6 +5,7 @@ On the analytic evaluator, whose cheap level ("low") has its optimum elsewhere."
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import pytest
 
 import studies
 from studies.cli import main as drumopt
-from studies.config import StudyConfigError, load_config, parse_config
+from studies.config import StudyConfigError, canonical_json, load_config, parse_config
 from studies.evaluators import BumpEvaluator
 from studies.runner import run_study
 
@@ -76,6 +77,45 @@ def test_the_report_and_manifest_state_the_levels_their_cost_and_correlation(stu
     manifest = json.loads((study / "manifest.json").read_text())
     assert manifest["stated_cost_core_s"] == stated <= 300
     assert [f["preset"] for f in manifest["fidelities"]] == ["low", "high"]
+
+
+def test_infill_runs_are_chosen_by_ei_per_cost_recorded_and_resume_from_the_cache(study: Path) -> None:
+    """The shipped study's `optimise.infill = 2`: one run per mode per round, after the design of
+    experiments and before the confirmations, at the level infill.csv says, each with its terms."""
+    runs = pd.read_csv(study / "runs.csv")
+    infill = runs[runs["stage"] == "infill"]
+    assert len(infill) == 4 and sorted(infill["iteration"]) == [0, 0, 1, 1]
+    assert infill["run"].min() > runs.loc[runs["stage"] == "doe", "run"].max()
+    assert infill["run"].max() < runs.loc[runs["stage"] == "confirm", "run"].min()
+    chosen = pd.read_csv(study / "infill.csv").set_index("run")
+    assert list(chosen.index) == list(infill["run"])
+    for _, r in infill.iterrows():
+        c = chosen.loc[r["run"]]
+        assert (c["preset"], c["group"]) == (r["preset"], r["group"])
+        assert c["barrel_ratio"] == pytest.approx(r["barrel_ratio"], rel=1e-12)
+        # the chosen level has the larger value per cost, and the value is the product of its terms
+        assert c["aei_per_cost"] == pytest.approx(max(c["best_low"], c["best_high"]), rel=1e-12)
+        ratio = 10.0 / {"low": 1.0, "high": 10.0}[c["preset"]]
+        assert c["aei_per_cost"] == pytest.approx(c["ei"] * c["correlation"] * c["noise_factor"] * ratio, rel=1e-6)
+    assert "### Infill" in (study / "report.md").read_text()
+    # the choices are deterministic: the same study again runs nothing
+    again = run_study(load_config(STUDY), study, progress=False, log_runs=False)
+    assert again.executed == 0 and again.from_cache == len(runs)
+
+
+def test_a_new_key_at_its_default_keeps_the_results_hash() -> None:
+    """Results directories of studies before `optimise.infill` existed still resume."""
+    cfg = load_config(STUDY)
+    d = cfg.to_dict()
+    d["optimise"]["infill"] = 0
+    base = parse_config(d)
+    d["optimise"]["infill"] = 3
+    assert parse_config(d).results_hash() != base.results_hash()
+    plain = base.to_dict()
+    for k in ("execution", "outputs"):
+        plain.pop(k)
+    plain["optimise"].pop("infill")
+    assert base.results_hash() == hashlib.sha256(canonical_json(plain).encode()).hexdigest()
 
 
 def test_the_cost_budget_stops_confirmations_it_cannot_pay_for(tmp_path: Path) -> None:
