@@ -4,7 +4,8 @@ For each case: a few expensive runs alone (single fidelity) against the same exp
 plus many cheap ones of a related function (``GPSurrogate(fidelity=...)``). Measured on
 held-out truth at the expensive level: Q², the 95 % interval coverage of the latent mean, and
 the learned ``fidelity_correlation_`` against the truth's own correlation (on ``drum`` also the
-two-fidelity model with ``interval_calibration="cv"``).
+two-fidelity model with the Student-t interval, ``interval_calibration="t"``, against the
+default, which is ``"cv"`` for several fidelities).
 
 Cases:
 - ``forrester``: Forrester, Sóbester & Keane's (2007) 1-D pair, 11 cheap noiseless runs on a
@@ -41,9 +42,10 @@ def forrester_case(n_high: int) -> dict:
     truth = syn.forrester(test["x"].to_numpy())
     kw = dict(inputs={"x": (0.0, 1.0)}, outputs=["y"], seed=0)
     mf = GPSurrogate(fidelity={"fidelity": ["low", "high"]}, **kw).fit(runs)
+    mf_t = GPSurrogate(fidelity={"fidelity": ["low", "high"]}, interval_calibration="t", **kw).fit(runs)
     sf = GPSurrogate(**kw).fit(runs[runs.fidelity == "high"])
     out = {"case": "forrester", "n_low": 11, "n_high": n_high}
-    for tag, model in (("single", sf), ("multi", mf)):
+    for tag, model in (("single", sf), ("multi", mf), ("multi_t", mf_t)):
         p = model.predict(test)
         x_best = float(test["x"].to_numpy()[np.argmin(p["y_mean"].to_numpy())])
         out.update({f"q2_{tag}": q2(truth, p["y_mean"].to_numpy()), f"coverage_{tag}": _coverage(p, truth),
@@ -69,10 +71,10 @@ def drum_case(seed: int) -> dict:
     test = syn.truth_grid(_high, 400, seed=seed + 2000)
     kw = dict(inputs=syn.DRUM_INPUTS, categorical={"loading_mode": syn.DRUM_MODES}, outputs=["y"], seed=0)
     mf = GPSurrogate(fidelity={"preset": ["cheap", "full"]}, **kw).fit(runs)
-    mf_cv = GPSurrogate(fidelity={"preset": ["cheap", "full"]}, interval_calibration="cv", **kw).fit(runs)
+    mf_t = GPSurrogate(fidelity={"preset": ["cheap", "full"]}, interval_calibration="t", **kw).fit(runs)
     sf = GPSurrogate(**kw).fit(high)
     out = {"case": "drum", "seed": seed}
-    for tag, model in (("single", sf), ("multi", mf), ("multi_cv", mf_cv)):
+    for tag, model in (("single", sf), ("multi", mf), ("multi_t", mf_t)):
         p = model.predict(test)
         out.update({f"q2_{tag}": q2(test["y"].to_numpy(), p["y_mean"].to_numpy()),
                     f"coverage_{tag}": _coverage(p, test["y"].to_numpy())})
@@ -97,7 +99,7 @@ def main() -> None:
         print(df.round(3).to_string(index=False))
         d = df[df.case == "drum"]
         print("\ndrum, mean over seeds:", d[["q2_single", "q2_multi", "coverage_single", "coverage_multi",
-                                              "coverage_multi_cv", "correlation_true",
+                                              "coverage_multi_t", "correlation_true",
                                               "correlation_learned"]].mean().round(3).to_dict())
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(rows, indent=1) + "\n")

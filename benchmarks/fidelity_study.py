@@ -1,9 +1,11 @@
 """Two-fidelity studies against one-fidelity studies on the analytic evaluator (issue #20 item 5).
 
-`studies/ci_fidelity.toml` (12 cheap + 6 expensive design points per mode, the cheap level
-shifted and with a trend of its own) against the same study on the expensive level alone with
-8 design points per mode (a design of experiments of about the same stated cost: 160 against
-144 core-seconds), for several study seeds. Per study: stated core-seconds and runs spent, and
+`studies/ci_fidelity.toml` without infill (12 cheap + 6 expensive design points per mode, the
+cheap level shifted and with a trend of its own) against the same study on the expensive level
+alone with 8 design points per mode (a design of experiments of about the same stated cost: 160
+against 144 core-seconds), and each with cost-aware infill (`optimise.infill`; two fidelities:
+8 cheap + 3 expensive points per mode and 8 infill rounds; expensive only: 5 points per mode
+and 3 rounds), for several study seeds. Per study: stated core-seconds and runs spent, and
 per loading mode the regret of the confirmed recommendation (true optimum minus the true
 loading rate there, in points) and whether it converged.
 
@@ -37,7 +39,20 @@ def _variants(seed: int) -> dict[str, dict]:
     single.pop("fidelities")
     single["doe"]["n"] = 8
     single["optimise"].pop("budget_core_s")
-    return {"two fidelities": d, "expensive only": single}
+    single["optimise"]["infill"] = 0
+    plain = json.loads(json.dumps(d))
+    plain["optimise"]["infill"] = 0
+    # cost-aware infill: a smaller design of experiments (8 cheap + 3 expensive points per mode),
+    # then rounds of one run per mode at the level of the largest EI per core-second
+    infill = json.loads(json.dumps(d))
+    infill["fidelities"][0]["doe_n"], infill["fidelities"][1]["doe_n"] = 8, 3
+    infill["doe"]["n"] = 3
+    infill["optimise"]["infill"] = 8
+    single_infill = json.loads(json.dumps(single))
+    single_infill["doe"]["n"] = 5
+    single_infill["optimise"]["infill"] = 3
+    return {"two fidelities": plain, "expensive only": single,
+            "two fidelities + infill": infill, "expensive only + infill": single_infill}
 
 
 def _one(name: str, data: dict, out: Path) -> dict:
@@ -54,6 +69,9 @@ def _one(name: str, data: dict, out: Path) -> dict:
         true = BumpEvaluator.truth(r["barrel_ratio"], r["helical_angle"], mode)["loading_rate"]
         row[f"regret_{mode}"] = opt["loading_rate"] - true
         row[f"status_{mode}"] = result.status[mode]
+    stage = runs["stage"]
+    row["infill_runs"] = int((stage == "infill").sum())
+    row["infill_expensive"] = int(((stage == "infill") & (runs["preset"] == "high")).sum())
     return row
 
 
@@ -78,7 +96,9 @@ def main() -> None:
                                       core_s=("core_s", "mean"), regret_ejection=("regret_ejection", "mean"),
                                       regret_pushing=("regret_pushing", "mean"),
                                       worst_regret=("worst", "max"),
-                                      within_1pct=("within_1pct", "mean"))
+                                      within_1pct=("within_1pct", "mean"),
+                                      infill_runs=("infill_runs", "mean"),
+                                      infill_expensive=("infill_expensive", "mean"))
     print(summary.round(2).to_string())
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({"rows": rows, "summary": summary.reset_index().to_dict("records")},

@@ -369,7 +369,7 @@ def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
     if isinstance(scales, dict) and scales:
         lines += ["Interval calibration (the table above is of the fitted GP itself; its "
                   "predictions multiply the latent standard deviation by the factor of "
-                  f"`interval_calibration = {getattr(model, 'interval_calibration', '?')!r}`, "
+                  f"`interval_calibration = {getattr(model, 'interval_calibration_', getattr(model, 'interval_calibration', '?'))!r}`, "
                   "`docs/surrogate.md`): "
                   + ", ".join(f"{k} ×{v:.2f}" for k, v in scales.items()) + ".", ""]
     lines += ["![slices](plots/slice_" + next(iter(cfg.design.continuous)) + ".png)", ""]

@@ -211,8 +211,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     fit.add_argument("--treatment", choices=TREATMENTS, default=DEFAULT_TREATMENT,
                      help=f"kernel treatment of categorical inputs (default {DEFAULT_TREATMENT})")
     fit.add_argument("--interval-calibration", choices=INTERVAL_CALIBRATIONS, default=INTERVAL_CALIBRATIONS[0],
-                     help="widening of the interval of the mean for few designs: t (Student-t, default), "
-                          "cv (5-fold refit), none (docs/surrogate.md)")
+                     help="widening of the interval of the mean for few designs: auto (default: t with one "
+                          "fidelity, cv with --fidelity), t (Student-t), cv (5-fold refit), none "
+                          "(docs/surrogate.md)")
     fit.add_argument("--prior-mean", choices=PRIOR_MEANS, default=PRIOR_MEANS[0],
                      help="constant (default), screw_conveyor (a trend in the screw conveyor's fill; needs "
                           "barrel_ratio and helical_angle), auto (the one that cross-validates better)")

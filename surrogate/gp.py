@@ -33,7 +33,7 @@ def _blas_limit(n: int):
 PRIOR_MEANS = ("constant", "screw_conveyor", "auto")
 """Prior means of :class:`GPSurrogate` (see its ``prior_mean`` parameter)."""
 
-INTERVAL_CALIBRATIONS = ("t", "cv", "none")
+INTERVAL_CALIBRATIONS = ("auto", "t", "cv", "none")
 """Interval calibrations of :class:`GPSurrogate` (the first is the default)."""
 
 SCREW_INPUTS = ("barrel_ratio", "helical_angle")
@@ -72,10 +72,11 @@ class GPSurrogate(BaseEstimator):
         Inputs outside their bounds (in training or prediction data).
     cv : {"design", "row"}
         Validation blocks: leave one design (all its replicates) out, or one row.
-    interval_calibration : {"t", "cv", "none"}
+    interval_calibration : {"auto", "t", "cv", "none"}
         The fitted hyper-parameters are point estimates; with the few designs of a DEM study
-        the plain GP interval is over-confident (measured in ``docs/surrogate.md``). ``"t"``
-        (default): the latent standard deviation is multiplied by t(ν)/z at 95 %, ν = designs
+        the plain GP interval is over-confident (measured in ``docs/surrogate.md``). ``"auto"``
+        (default): ``"t"`` for one fidelity, ``"cv"`` with ``fidelity`` (where the Student-t
+        factor counts the cheap designs and covers too little). ``"t"``: the latent standard deviation is multiplied by t(ν)/z at 95 %, ν = designs
         − fitted hyper-parameters (:func:`surrogate.validation.student_t_scale`). ``"cv"``:
         by the factor (>= 1) that makes the held-out design means of a 5-fold refit
         consistent (:func:`surrogate.validation.consistency_scale`; 6 fits instead of 1, more
@@ -106,9 +107,9 @@ class GPSurrogate(BaseEstimator):
     level_mean_
         Per output: each fidelity level's mean, on which its runs are centred (None without
         ``fidelity``; ``y_mean_`` is then the highest level's).
-    interval_scale_
-        Per output: the factor applied to the latent standard deviation (1 with
-        ``interval_calibration="none"``).
+    interval_calibration_, interval_scale_
+        The calibration used (``"auto"`` resolved) and, per output, the factor applied to the
+        latent standard deviation (1 with ``interval_calibration="none"``).
     prior_mean_, prior_q2_
         Per output: the prior mean used, and the leave-one-design-out Q² of each one fitted.
     fidelity_correlation_, fidelity_noise_std_
@@ -295,6 +296,8 @@ class GPSurrogate(BaseEstimator):
         self.mode_correlation_, self.train_index_, self.fit_warnings_ = {}, {}, {}
         self.interval_scale_, self.fidelity_correlation_, self.fidelity_noise_std_ = {}, {}, {}
         self.prior_mean_, self.prior_q2_ = {}, {}
+        self.interval_calibration_ = (self.interval_calibration if self.interval_calibration != "auto"
+                                      else "cv" if self.fidelity_ else "t")
         loo_parts = []
         for i, out in enumerate(self.outputs_):
             y_all = _data.numeric_column(df, out, "output", allow_nan=True)
@@ -387,9 +390,9 @@ class GPSurrogate(BaseEstimator):
             self.signal_std_[out] = float(np.sqrt(k.k1.diag(centre).mean()) * scale)
             self.mode_correlation_[out] = self._mode_correlation(k.k1)
             self.fidelity_correlation_[out], self.fidelity_noise_std_[out] = self._fidelity_terms(gpr, scale)
-            if self.interval_calibration == "t":
+            if self.interval_calibration_ == "t":
                 self.interval_scale_[out] = student_t_scale(n_designs, len(gpr.kernel_.theta))
-            elif self.interval_calibration == "cv":
+            elif self.interval_calibration_ == "cv":
                 self.interval_scale_[out] = self._cv_scale(sub, out, designs)
             else:
                 self.interval_scale_[out] = 1.0
@@ -780,6 +783,8 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
     model.bounds_ = dec(doc.get("bounds"), where)
     model.categories_ = dec(doc.get("categories"), where)
     model.outputs_ = list(doc.get("outputs") or [])
+    ic = model.interval_calibration
+    model.interval_calibration_ = ic if ic != "auto" else "cv" if model.fidelity else "t"
     if not isinstance(model.bounds_, dict) or not isinstance(model.categories_, dict) or not model.outputs_:
         raise bad(f"{where}: bounds, categories and outputs are required")
     for name in _io.FITTED_SCALARS:

@@ -43,7 +43,7 @@ def test_fit_with_explicit_specs(saved, tmp_path, capsys):
     m = load(tmp_path / "m")
     assert m.outputs_ == ["loading_rate"] and m.treatment == "onehot"
     assert m.bounds_["helical_angle"][0] > 8.0  # from the data's range
-    assert m.interval_calibration == "t" and m.interval_scale_["loading_rate"] > 1.0
+    assert m.interval_calibration_ == "t" and m.interval_scale_["loading_rate"] > 1.0
 
 
 def test_fit_interval_calibration_flag(saved, tmp_path, capsys):

@@ -105,6 +105,9 @@ def test_save_and_load_keep_a_multi_fidelity_model_bit_identical(forrester_fit, 
     pd.testing.assert_frame_equal(back.validation, mf.validation, check_exact=True)
     assert back.fidelity_correlation_ == mf.fidelity_correlation_
     assert back.fidelity_noise_std_ == mf.fidelity_noise_std_
+    # several fidelities: the default interval is the cross-validated one
+    assert mf.interval_calibration == "auto" and back.interval_calibration_ == mf.interval_calibration_ == "cv"
+    assert back.interval_scale_ == mf.interval_scale_
 
 
 @pytest.mark.parametrize("fidelity, match", [

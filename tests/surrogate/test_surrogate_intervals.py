@@ -45,9 +45,11 @@ def fits(runs):
     return {c: GPSurrogate(interval_calibration=c, **KW).fit(runs) for c in ("t", "cv", "none")}
 
 
-def test_default_is_student_t_with_the_fitted_hyper_parameters(fits):
+def test_default_is_student_t_with_the_fitted_hyper_parameters(fits, runs):
     t = fits["t"]
-    assert GPSurrogate().interval_calibration == "t"
+    assert GPSurrogate().interval_calibration == "auto"
+    auto = GPSurrogate(**KW).fit(runs)  # one fidelity: "auto" is the Student-t factor
+    assert auto.interval_calibration_ == "t" and auto.interval_scale_ == t.interval_scale_
     n_hyper = len(t.estimators_["y"].kernel_.theta)
     assert n_hyper == 5  # two length scales, signal, mode correlation, noise
     assert t.interval_scale_["y"] == pytest.approx(student_t_scale(16, 5))
@@ -87,7 +89,7 @@ def test_cv_scale_is_the_consistency_of_refitted_folds(fits, runs):
 
 
 def test_bad_calibration_is_named():
-    with pytest.raises(ValueError, match=r"interval_calibration must be one of \['t', 'cv', 'none'\]"):
+    with pytest.raises(ValueError, match=r"interval_calibration must be one of \['auto', 't', 'cv', 'none'\]"):
         GPSurrogate(inputs=syn.DRUM_INPUTS, outputs=["y"], interval_calibration="loo").fit(
             syn.make_runs(syn.shifted(0.0), 6, 1, 0.1))
 
