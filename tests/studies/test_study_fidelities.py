@@ -98,9 +98,18 @@ def test_infill_runs_are_chosen_by_ei_per_cost_recorded_and_resume_from_the_cach
         ratio = 10.0 / {"low": 1.0, "high": 10.0}[c["preset"]]
         assert c["aei_per_cost"] == pytest.approx(c["ei"] * c["correlation"] * c["noise_factor"] * ratio, rel=1e-6)
     assert "### Infill" in (study / "report.md").read_text()
-    # the choices are deterministic: the same study again runs nothing
-    again = run_study(load_config(STUDY), study, progress=False, log_runs=False)
-    assert again.executed == 0 and again.from_cache == len(runs)
+
+
+def test_an_infill_study_resumes_from_the_cache(tmp_path: Path) -> None:
+    """The infill choices are deterministic: the same study again runs nothing (a small one)."""
+    d = copy.deepcopy(BASE)
+    d["optimise"].update(infill=2, max_iterations=1, n_trials=20, pareto={"enabled": False})
+    d["surrogate"] = {"outputs": ["loading_rate"], "options": {"n_restarts": 0}}
+    d["outputs"] = {"plots": False, "report": False}
+    first = run_study(parse_config(d), tmp_path / "s", progress=False, log_runs=False)
+    assert (first.runs["stage"] == "infill").sum() == 2
+    again = run_study(parse_config(d), tmp_path / "s", progress=False, log_runs=False)
+    assert again.executed == 0 and again.from_cache == len(first.runs)
 
 
 def test_a_new_key_at_its_default_keeps_the_results_hash() -> None:
