@@ -289,11 +289,14 @@ def _infill_lines(cfg: StudyConfig, runs: pd.DataFrame) -> list[str]:
         return []
     sub = runs[runs["stage"] == "infill"] if len(runs) and "stage" in runs else runs.iloc[0:0]
     per = (sub["preset"].value_counts().to_dict() if len(sub) and "preset" in sub else {})
-    where = ", ".join(f"{per.get(p, 0)} at `{p}`" for p in cfg.presets) if cfg.fidelities else f"{len(sub)}"
+    if cfg.fidelities:
+        where = ", ".join(f"{per.get(p, 0)} at `{p}`" for p in cfg.presets)
+        rule = "design and fidelity of the largest expected improvement per stated core-second"
+    else:
+        where, rule = f"all at `{cfg.dem.preset}`", "design of the largest expected improvement"
     return ["", "### Infill", "",
-            f"{len(sub)} infill runs in up to {cfg.optimise.infill} rounds ({where}), each at the design "
-            "and fidelity of the largest expected improvement per stated core-second (Huang et al.'s "
-            "augmented EI, `optimise.infill`); each choice and its terms are in `infill.csv`."]
+            f"{len(sub)} infill runs in up to {cfg.optimise.infill} rounds ({where}), each at the {rule} "
+            "(Huang et al.'s augmented EI, `optimise.infill`); each choice and its terms are in `infill.csv`."]
 
 
 def write_report(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
