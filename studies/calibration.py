@@ -12,6 +12,12 @@ What a DEM practitioner does by hand, with this project's own surrogate and opti
    the angle, ``tol`` the tolerance, d the distance from the base coal's values in units of the
    box (the heap angle alone does not pin two parameters down; among the pairs that give the
    angle, the one nearest the source study's values is kept), ``w`` = ``prior_weight``.
+   **A cone, not a pile:** an angle of repose is the slope of a conical heap. Where the lifted
+   column no longer flows into a cone (high rolling friction), the flanks of the 8 sectors
+   differ by 10–22° and their mean angle scatters by ±5–7° from seed to seed; there the angle is
+   not a material property. With ``max_sector_std`` > 0 a second GP models the heaps' sector
+   scatter and the search only asks where it is predicted below that (default 8°: twice the
+   3–6° of the conical heaps of ``docs/calibration.md``); a confirmation must meet it too.
 4. **Tell.** That point is heaped (a new seed), joins the data, the surrogate is refitted —
    except when the asked point is predicted within ``tol/2`` of the target with s < ``tol/2``
    (or in the last of ``rounds``): then it is confirmed instead.
@@ -130,16 +136,22 @@ class _Runner:
         return [dict(p, **r) for p, r in zip(points, out)]
 
 
-def _fit(df: pd.DataFrame, bounds, seed: int):
+SCATTER = "sector_std_deg"  # the heap's sector-to-sector scatter of its flank angles (deg)
+
+
+def _fit(df: pd.DataFrame, bounds, seed: int, scatter: bool = False):
     from surrogate import GPSurrogate
 
-    return GPSurrogate(inputs=dict(bounds), outputs=["angle_deg"], seed=seed, cv="row",
-                       out_of_bounds="ignore").fit(df[list(bounds) + ["angle_deg"]])
+    outputs = ["angle_deg"] + ([SCATTER] if scatter else [])
+    return GPSurrogate(inputs=dict(bounds), outputs=outputs, seed=seed, cv="row",
+                       out_of_bounds="ignore").fit(df[list(bounds) + outputs])
 
 
 def _ask(model, bounds, base: Mapping[str, float], target: float, tol: float, prior_weight: float,
-         seed: int, n_trials: int = 300) -> dict[str, float]:
-    """optuna (TPE) on the surrogate: the point minimising the calibration loss (module docstring)."""
+         seed: int, n_trials: int = 300, max_scatter: float = 0.0) -> dict[str, float]:
+    """optuna (TPE) on the surrogate: the point minimising the calibration loss (module docstring);
+    with ``max_scatter`` > 0 a point whose predicted sector scatter exceeds it is penalised so
+    heavily (10³ per degree², in units of tol²) that it is never chosen while any other is."""
     names = list(bounds)
     lo = np.array([bounds[k][0] for k in names])
     span = np.array([bounds[k][1] - bounds[k][0] for k in names])
@@ -149,7 +161,8 @@ def _ask(model, bounds, base: Mapping[str, float], target: float, tol: float, pr
         p = model.predict(pd.DataFrame(x, columns=names))
         m, s = p["angle_deg_mean"].to_numpy(), p["angle_deg_std"].to_numpy()
         d2 = (((x - b) / span) ** 2).sum(axis=1)
-        return ((m - target) ** 2 + s**2) / tol**2 + prior_weight * d2
+        over = np.maximum(p[f"{SCATTER}_mean"].to_numpy() - max_scatter, 0.0) if max_scatter > 0 else 0.0
+        return ((m - target) ** 2 + s**2) / tol**2 + prior_weight * d2 + 1e3 * over**2
 
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=64)
     study = optuna.create_study(sampler=sampler, direction="minimize")
@@ -170,7 +183,8 @@ def _ask(model, bounds, base: Mapping[str, float], target: float, tol: float, pr
 def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *, target: float = TARGET_DEG,
              tolerance: float = 1.5, bounds: Mapping[str, tuple[float, float]] | None = None, doe: int = 8,
              rounds: int = 6, seeds: int = 3, particles: int = 2000, youngs_modulus: float = 1e8,
-             lift_speed: float = 0.1, prior_weight: float = 1.0, jobs: int = 1, seed: int = 0,
+             lift_speed: float = 0.1, prior_weight: float = 1.0, max_sector_std: float = 8.0,
+             jobs: int = 1, seed: int = 0,
              cache_dir: str | Path | None = None, out: str | Path | None = None, save: bool = False,
              evaluate: Evaluate | None = None, progress: Callable[[str], None] | None = print) -> dict[str, Any]:
     """Calibrate ``base``'s coal–coal (μs, μr) so its repose heap stands at ``target`` ± ``tolerance``
@@ -196,6 +210,7 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
     youngs_modulus = check_range("youngs_modulus", youngs_modulus, 1e5, 1e12)
     lift_speed = check_range("lift_speed", lift_speed, 1e-3, 2.0)
     prior_weight = check_range("prior_weight", prior_weight, 0.0, 1e3)
+    max_sector_std = check_range("max_sector_std", max_sector_std, 0.0, 90.0)
     jobs = check_range("jobs", jobs, 1, 64, integer=True)
     seed = check_range("seed", seed, 0, 2**31 - 1, integer=True)
     if not isinstance(name, str) or not name:
@@ -229,16 +244,21 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
     conf: list[dict[str, Any]] = []
     ok = False
     mean = sd = math.nan
+    # the cone rule needs heaps that report their sector scatter (a stand-in evaluator may not)
+    cone = max_sector_std > 0 and all(np.isfinite(r.get(SCATTER, np.nan)) for r in rows)
+    q = q_conf = math.nan
     for rnd in range(rounds + 1):
         df = pd.DataFrame(rows)
-        model = _fit(df, bounds, seed)
+        model = _fit(df, bounds, seed, scatter=cone)
         ask = _ask(model, bounds, basept or {k: 0.5 * (bounds[k][0] + bounds[k][1]) for k in names}, target,
-                   tolerance, prior_weight, seed + rnd)
+                   tolerance, prior_weight, seed + rnd, max_scatter=max_sector_std if cone else 0.0)
         pred = model.predict(pd.DataFrame([ask]))
         m, s = float(pred["angle_deg_mean"].iloc[0]), float(pred["angle_deg_std"].iloc[0])
-        history.append({"round": rnd, **ask, "predicted_deg": m, "predicted_std_deg": s, "n_runs": len(rows)})
+        q = float(pred[f"{SCATTER}_mean"].iloc[0]) if cone else math.nan
+        history.append({"round": rnd, **ask, "predicted_deg": m, "predicted_std_deg": s,
+                        "predicted_sector_std_deg": q, "n_runs": len(rows)})
         say(f"  round {rnd}: ask mu_s = {ask['mu_s']:.3f}, mu_r = {ask['mu_r']:.3f}: predicted {m:.2f} ± {s:.2f} deg "
-            f"({len(rows)} heaps)")
+            + (f"(sector scatter {q:.1f} deg) " if cone else "") + f"({len(rows)} heaps)")
         if abs(m - target) < 0.5 * tolerance and s < 0.5 * tolerance or rnd == rounds:
             # confirm with fresh seeds; if it fails, the replicates join the data (they also teach
             # the surrogate the seed-to-seed scatter) and the search goes on
@@ -247,10 +267,14 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
             ang = np.array([r["angle_deg"] for r in conf], float)
             mean = float(np.nanmean(ang))
             sd = float(np.nanstd(ang, ddof=1)) if seeds > 1 else 0.0
-            ok = bool(abs(mean - target) <= tolerance)
-            history[-1].update(confirmed_deg=mean, confirmed_std_deg=sd, confirmed=ok)
+            q_conf = float(np.nanmean([r.get(SCATTER, np.nan) for r in conf])) if cone else math.nan
+            ok = bool(abs(mean - target) <= tolerance) and (not cone or q_conf <= max_sector_std)
+            history[-1].update(confirmed_deg=mean, confirmed_std_deg=sd, confirmed_sector_std_deg=q_conf,
+                               confirmed=ok)
             say(f"  confirm at mu_s = {ask['mu_s']:.3f}, mu_r = {ask['mu_r']:.3f}: {mean:.2f} ± {sd:.2f} deg over "
-                f"{seeds} seeds (target {target} ± {tolerance}): {'confirmed' if ok else 'NOT confirmed'}")
+                f"{seeds} seeds (target {target} ± {tolerance})"
+                + (f", sector scatter {q_conf:.1f} deg (at most {max_sector_std:g})" if cone else "")
+                + f": {'confirmed' if ok else 'NOT confirmed'}")
             for r in conf:
                 r["stage"] = f"confirm {rnd}"
             if ok or rnd == rounds:
@@ -265,6 +289,8 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
     calib = {"test": "repose (lifted cylinder)", "target_deg": target, "tolerance_deg": tolerance,
              "angle_deg": mean, "angle_std_deg": sd, "angles_deg": ang.tolist(),
              "seeds": [int(r["seed"]) for r in conf], "confirmed": ok, "particles": particles,
+             "max_sector_std_deg": max_sector_std if cone else None, "sector_std_deg": q_conf if cone else None,
+             "pooled_angles_deg": [float(r["pooled_angle_deg"]) for r in conf if "pooled_angle_deg" in r],
              "youngs_modulus_Pa": youngs_modulus, "lift_speed_m_s": lift_speed, "base": base.name,
              "fitted": "coal_coal sliding_friction and rolling_friction", "bounds": {k: list(v) for k, v in bounds.items()},
              "n_heaps": len(rows) + len(conf), "prior_weight": prior_weight, "code_version": code_version(),
@@ -338,6 +364,9 @@ def add_fit_command(calibrate: Any) -> None:
                    help="coal's reduced Young's modulus, Pa (default 1e8, the shearer's)")
     p.add_argument("--prior-weight", type=float, default=1.0,
                    help="weight of the distance from the base coal's values (default 1)")
+    p.add_argument("--max-sector-std", type=float, default=8.0, metavar="DEG",
+                   help="ask and confirm only where the heap is a cone: its sectors' flank angles scatter by "
+                        "at most this (default 8; 0: no such rule)")
     p.add_argument("--jobs", type=int, default=1, help="heaps at once, one thread each (default 1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results/calibrate/fit", help="output directory (default results/calibrate/fit)")
@@ -349,7 +378,8 @@ def add_fit_command(calibrate: Any) -> None:
         r = fit_coal(args.base, args.name, target=args.target, tolerance=args.tolerance,
                      bounds={"mu_s": tuple(args.mu_s), "mu_r": tuple(args.mu_r)}, doe=args.doe, rounds=args.rounds,
                      seeds=args.seeds, particles=args.particles, youngs_modulus=args.youngs_modulus,
-                     prior_weight=args.prior_weight, jobs=args.jobs, seed=args.seed,
+                     prior_weight=args.prior_weight, max_sector_std=args.max_sector_std, jobs=args.jobs,
+                     seed=args.seed,
                      cache_dir=args.cache or str(Path(args.out) / "cache"), out=args.out, save=args.save)
         s = r["summary"]
         print(f"{args.name}: coal-coal mu_s = {s['mu_s']:.4g}, mu_r = {s['mu_r']:.4g}; heap {s['angle_deg']:.2f} ± "

@@ -75,3 +75,37 @@ def test_fit_rejects_bad_options_before_any_heap(kwargs, name):
 def test_unknown_base_coal_is_named():
     with pytest.raises(ValueError, match="unknown coal 'nope'"):
         fit_coal("nope", evaluate=StandIn(), progress=None)
+
+
+class TwoBranches(StandIn):
+    """A ridge with two solutions at the base's μs 0.8: μr 0.164, where the stand-in heap is not
+    a cone (sector scatter 11.4°), and μr 0.836, where it is (4°)."""
+
+    @staticmethod
+    def angle(mu_s: float, mu_r: float) -> float:
+        return 24.0 + 100.0 * mu_r * (1.0 - mu_r) + 5.0 * (mu_s - 0.8)
+
+    @staticmethod
+    def scatter(mu_r: float) -> float:
+        return 4.0 + 40.0 * max(0.35 - mu_r, 0.0)
+
+    def __call__(self, p):
+        self.calls += 1
+        e = np.random.default_rng(int(p["seed"])).normal(0.0, 0.5, 2)
+        return {"angle_deg": self.angle(p["mu_s"], p["mu_r"]) + e[0],
+                "sector_std_deg": self.scatter(p["mu_r"]) + e[1]}
+
+
+@pytest.mark.parametrize("max_sector_std", [8.0, 0.0])
+def test_the_fit_keeps_to_heaps_that_are_cones(tmp_path, max_sector_std):
+    """With the cone rule the fit takes the far solution whose heap is a cone; without it, the
+    solution nearest the base coal (the prior), whose heap is not."""
+    r = fit_coal("table1", target=37.8, tolerance=1.5, bounds={"mu_s": (0.3, 1.0), "mu_r": (0.05, 0.95)},
+                 max_sector_std=max_sector_std, evaluate=TwoBranches(), cache_dir=tmp_path / "c", progress=None)
+    coal, s = r["coal"], r["summary"]
+    mu_s, mu_r = coal.coal_coal.sliding_friction, coal.coal_coal.rolling_friction
+    assert s["confirmed"] and abs(TwoBranches.angle(mu_s, mu_r) - 37.8) < 1.5
+    if max_sector_std:
+        assert mu_r > 0.6 and s["sector_std_deg"] <= 8.0 and s["max_sector_std_deg"] == 8.0
+    else:
+        assert mu_r < 0.35 and s["max_sector_std_deg"] is None
