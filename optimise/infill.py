@@ -38,7 +38,7 @@ import pandas as pd
 from scipy import optimize as sopt
 from scipy.stats import norm, qmc
 
-from optimise.search import Bound
+from optimise.search import Bound, design_frame, expected_improvement
 
 __all__ = ["InfillChoice", "augmented_ei", "effective_best", "choose_infill"]
 
@@ -65,12 +65,8 @@ class InfillChoice:
 
 def _frame(x: np.ndarray, names: Sequence[str], group: Mapping[str, Any],
            column: str | None, level: str | None) -> pd.DataFrame:
-    df = pd.DataFrame(np.atleast_2d(x), columns=list(names))
-    for k, v in group.items():
-        df[k] = v
-    if column is not None:
-        df[column] = level
-    return df
+    """:func:`design_frame` at fidelity ``level`` (``column`` None: one fidelity)."""
+    return design_frame(names, {**group, column: level} if column is not None else group, x)
 
 
 def _noise_std(model: Any, objective: str, level: str | None) -> float:
@@ -122,10 +118,7 @@ def augmented_ei(model: Any, x: np.ndarray, names: Sequence[str], group: Mapping
         mu_h[a:a + n], sd_h[a:a + n], sd_l[a:a + n] = mean[n:], np.sqrt(vh), np.sqrt(vl)
         with np.errstate(divide="ignore", invalid="ignore"):
             corr[a:a + n] = np.where(vl * vh > 0, c / np.sqrt(vl * vh), 0.0)
-    imp = sign * (mu_h - incumbent)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(sd_h > 0, imp / sd_h, 0.0)
-    ei = np.where(sd_h > 0, imp * norm.cdf(z) + sd_h * norm.pdf(z), np.maximum(imp, 0.0))
+    ei = expected_improvement(sign * (mu_h - incumbent), sd_h)
     noise = _noise_std(model, objective, level)
     alpha2 = 1.0 - noise / np.sqrt(sd_l ** 2 + noise ** 2) if noise > 0 else np.ones(len(x))
     feas = np.ones(len(x))

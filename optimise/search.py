@@ -33,7 +33,7 @@ import pandas as pd
 from scipy import optimize as sopt
 from scipy.stats import norm, qmc
 
-__all__ = ["Predictor", "Bound", "Candidate", "predict_points", "utility",
+__all__ = ["Predictor", "Bound", "Candidate", "design_frame", "predict_points", "expected_improvement", "utility",
            "constraint_values", "recommend", "pareto_front", "group_label"]
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -94,14 +94,26 @@ def group_label(group: Mapping[str, Any]) -> str:
 # --------------------------------------------------------------------------- evaluation
 
 
-def predict_points(model: Predictor, names: Sequence[str], group: Mapping[str, Any],
-                   x: np.ndarray) -> pd.DataFrame:
-    """Surrogate predictions at rows of ``x`` (physical units, columns ``names``)."""
+def design_frame(names: Sequence[str], group: Mapping[str, Any], x: np.ndarray) -> pd.DataFrame:
+    """A prediction frame: rows of ``x`` (physical units, columns ``names``) in ``group``."""
     df = pd.DataFrame(np.atleast_2d(x), columns=list(names))
     for k, v in group.items():
         df[k] = v
-    pred = model.predict(df)
-    return pred.reset_index(drop=True)
+    return df
+
+
+def predict_points(model: Predictor, names: Sequence[str], group: Mapping[str, Any],
+                   x: np.ndarray) -> pd.DataFrame:
+    """Surrogate predictions at rows of ``x`` (physical units, columns ``names``)."""
+    return model.predict(design_frame(names, group, x)).reset_index(drop=True)
+
+
+def expected_improvement(improvement: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """E[max(Y − best, 0)] for Y ~ N(best + ``improvement``, ``sd``²), elementwise (the plain
+    improvement where sd = 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(sd > 0, improvement / sd, 0.0)
+    return np.where(sd > 0, improvement * norm.cdf(z) + sd * norm.pdf(z), np.maximum(improvement, 0.0))
 
 
 def utility(pred: pd.DataFrame, objective: str, direction: str = "maximize",
@@ -117,10 +129,7 @@ def utility(pred: pd.DataFrame, objective: str, direction: str = "maximize",
         return mu + kappa * sd
     if acquisition == "ei":
         best = float(np.max(mu)) if incumbent is None else sign * incumbent
-        imp = mu - best
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = np.where(sd > 0, imp / sd, 0.0)
-        return np.where(sd > 0, imp * norm.cdf(z) + sd * norm.pdf(z), np.maximum(imp, 0.0))
+        return expected_improvement(mu - best, sd)
     raise ValueError(f"unknown acquisition {acquisition!r} (mean, ei, ucb)")
 
 

@@ -246,7 +246,7 @@ def fit_coal(base: CoalModel | str = "table1", name: str = "coal-calibrated", *,
     mean = sd = math.nan
     # the cone rule needs heaps that report their sector scatter (a stand-in evaluator may not)
     cone = max_sector_std > 0 and all(np.isfinite(r.get(SCATTER, np.nan)) for r in rows)
-    q = q_conf = math.nan
+    q_conf = math.nan
     for rnd in range(rounds + 1):
         df = pd.DataFrame(rows)
         model = _fit(df, bounds, seed, scatter=cone)

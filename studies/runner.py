@@ -401,10 +401,7 @@ class StudyRunner:
         df = self.runs_frame()
         failed = []
         for group in cfg.design.groups:
-            sub = df
-            for k, v in group.items():
-                sub = sub[sub[k] == v]
-            if not (sub["status"] == "ok").any():
+            if not (_in_group(df, group)["status"] == "ok").any():
                 failed.append(group_label(group))
         if len(failed) == len(cfg.design.groups):
             errors = df.loc[df["status"] != "ok", "error"].astype(str)
@@ -478,10 +475,7 @@ class StudyRunner:
                 if cfg.fidelities and o.budget_core_s > 0:
                     left = o.budget_core_s - self.spent_core_s() - reserve * top_cost
                     affordable = [p for p in cfg.presets if cfg.run_cost(p) <= left + 1e-9]
-                observed = runs
-                for k, v in group.items():
-                    observed = observed[observed[k] == v]
-                choice = choose_infill(model, cfg.design.continuous, group, observed[names],
+                choice = choose_infill(model, cfg.design.continuous, group, _in_group(runs, group)[names],
                                        objective=o.objective, direction=o.direction,
                                        levels=cfg.presets if cfg.fidelities else None, costs=costs,
                                        affordable=affordable, constraints=self._bounds(),
@@ -634,9 +628,7 @@ class StudyRunner:
     def _incumbent(self, model: Any, group: dict[str, Any]) -> float | None:
         """Best predicted objective mean at the group's observed designs (for EI)."""
         cfg = self.cfg
-        df = self.runs_frame(ok_only=True)
-        for k, v in group.items():
-            df = df[df[k] == v]
+        df = _in_group(self.runs_frame(ok_only=True), group)
         if not len(df):
             return None
         pred = model.predict(df[list(cfg.design.continuous) + list(cfg.design.categorical)])
@@ -777,6 +769,13 @@ class StudyRunner:
                  "iteration": loop.iteration if loop else 0,
                  "groups": loop.status() if loop else {}, "error": error}
         atomic_write_text(self.out / "state.json", json.dumps(state, indent=2))
+
+
+def _in_group(runs: pd.DataFrame, group: dict[str, Any]) -> pd.DataFrame:
+    """The rows of ``runs`` in ``group`` (its categorical values)."""
+    for k, v in group.items():
+        runs = runs[runs[k] == v]
+    return runs
 
 
 def hashlib_sha256(text: str) -> str:

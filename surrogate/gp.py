@@ -36,6 +36,11 @@ PRIOR_MEANS = ("constant", "screw_conveyor", "auto")
 INTERVAL_CALIBRATIONS = ("auto", "t", "cv", "none")
 """Interval calibrations of :class:`GPSurrogate` (the first is the default)."""
 
+
+def _resolved_calibration(value: str, several_fidelities: bool) -> str:
+    """``interval_calibration`` with ``"auto"`` resolved: ``"cv"`` for several fidelities, else ``"t"``."""
+    return value if value != "auto" else "cv" if several_fidelities else "t"
+
 SCREW_INPUTS = ("barrel_ratio", "helical_angle")
 """The inputs the screw-conveyor prior mean is a function of (Dg/Dy, degrees)."""
 
@@ -76,7 +81,8 @@ class GPSurrogate(BaseEstimator):
         The fitted hyper-parameters are point estimates; with the few designs of a DEM study
         the plain GP interval is over-confident (measured in ``docs/surrogate.md``). ``"auto"``
         (default): ``"t"`` for one fidelity, ``"cv"`` with ``fidelity`` (where the Student-t
-        factor counts the cheap designs and covers too little). ``"t"``: the latent standard deviation is multiplied by t(ν)/z at 95 %, ν = designs
+        factor counts the cheap designs and covers too little). ``"t"``: the latent standard
+        deviation is multiplied by t(ν)/z at 95 %, ν = designs
         − fitted hyper-parameters (:func:`surrogate.validation.student_t_scale`). ``"cv"``:
         by the factor (>= 1) that makes the held-out design means of a 5-fold refit
         consistent (:func:`surrogate.validation.consistency_scale`; 6 fits instead of 1, more
@@ -296,8 +302,7 @@ class GPSurrogate(BaseEstimator):
         self.mode_correlation_, self.train_index_, self.fit_warnings_ = {}, {}, {}
         self.interval_scale_, self.fidelity_correlation_, self.fidelity_noise_std_ = {}, {}, {}
         self.prior_mean_, self.prior_q2_ = {}, {}
-        self.interval_calibration_ = (self.interval_calibration if self.interval_calibration != "auto"
-                                      else "cv" if self.fidelity_ else "t")
+        self.interval_calibration_ = _resolved_calibration(self.interval_calibration, bool(self.fidelity_))
         loo_parts = []
         for i, out in enumerate(self.outputs_):
             y_all = _data.numeric_column(df, out, "output", allow_nan=True)
@@ -783,8 +788,7 @@ def _rebuild(cls: type[GPSurrogate], doc: dict, arrays: dict[str, np.ndarray], w
     model.bounds_ = dec(doc.get("bounds"), where)
     model.categories_ = dec(doc.get("categories"), where)
     model.outputs_ = list(doc.get("outputs") or [])
-    ic = model.interval_calibration
-    model.interval_calibration_ = ic if ic != "auto" else "cv" if model.fidelity else "t"
+    model.interval_calibration_ = _resolved_calibration(model.interval_calibration, bool(model.fidelity))
     if not isinstance(model.bounds_, dict) or not isinstance(model.categories_, dict) or not model.outputs_:
         raise bad(f"{where}: bounds, categories and outputs are required")
     for name in _io.FITTED_SCALARS:
