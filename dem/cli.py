@@ -128,6 +128,23 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _keys(args: argparse.Namespace) -> int:
+    """Every shearer config key with its preset value, allowed range and meaning (from the schema)."""
+    from .schema import field_table
+    from .shearer.config import ShearerConfig, resolve
+
+    values = resolve(args.preset).flat()
+    rows = [r for r in field_table(ShearerConfig) if r["key"] != "preset"]
+    if args.grep:
+        rows = [r for r in rows if args.grep in r["key"] or args.grep in r["doc"]]
+    width = max((len(r["key"]) for r in rows), default=0)
+    print(f"{'key':<{width}}  {'value':<16} {'type':<6} {'allowed':<24} meaning")
+    for r in rows:
+        value = values[r["key"]]
+        print(f"{r['key']:<{width}}  {value!r:<16} {r['type']:<6} {r['range'] or '-':<24} {r['doc']}")
+    return 0
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``drumopt dem`` and its sub-commands."""
     parser = subparsers.add_parser("dem", help="run the DEM engine")
@@ -152,6 +169,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                        help="loading mode (default: the preset's, ejection)")
     scene.add_argument("--no-png", action="store_true", help="skip the PNG")
     scene.set_defaults(func=_scene)
+    keys = sub.add_parser("keys", help="list every shearer config key (--set KEY=VALUE): the preset's value, the "
+                                       "allowed range and what it means, with its unit")
+    keys.add_argument("--preset", default="paper", choices=("smoke", "lab", "paper"),
+                      help="whose values to show (default paper)")
+    keys.add_argument("grep", nargs="?", default="", help="only keys or descriptions containing this text")
+    keys.set_defaults(func=_keys)
     run = sub.add_parser("run", help="run the shearer scenario: drum cutting and loading a bonded coal wall")
     run.add_argument("--preset", default="smoke", choices=("smoke", "lab", "paper"),
                      help="fidelity preset (default smoke)")

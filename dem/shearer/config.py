@@ -23,11 +23,16 @@ import dataclasses
 import functools
 import json
 import math
-import numbers
 import typing
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import field
+from typing import Any, Literal
+
+from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr
+from pydantic.dataclasses import dataclass
+
+from ..schema import CONFIG, field_table
+from ..schema import validate as _validate_schema
 
 __all__ = [
     "LOADING_MODES",
@@ -52,7 +57,8 @@ __all__ = [
     "allowed_keys",
 ]
 
-LOADING_MODES = ("ejection", "pushing")
+LoadingMode = Literal["ejection", "pushing"]
+LOADING_MODES: tuple[str, ...] = typing.get_args(LoadingMode)
 
 
 class ConfigError(ValueError):
@@ -62,21 +68,21 @@ class ConfigError(ValueError):
 # --------------------------------------------------------------------------- sections
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class DrumConfig:
     """The cutting drum (m unless stated)."""
 
-    vane_diameter: float = 0.90  # Dy: outer diameter of the helical vanes (blade tips)
-    width: float = 0.90  # B: drum width = web depth, face end (y = 0) to end plate outer face
-    barrel_ratio: float = 0.50  # Dg/Dy: barrel (hub) diameter over vane diameter
-    helical_angle: float = 15.0  # alpha, deg, from the plane perpendicular to the axis, at Dy
-    n_vanes: int = 3  # Z
-    vane_thickness: float = 0.030  # normal thickness of a vane plate
-    end_plate_thickness: float = 0.040  # end plate (deep end, y = B) thickness; its diameter is Dy
-    rpm: float = 45.0  # rev/min; the sense of rotation follows loading_mode
-    min_vane_height: float = 0.020  # smallest allowed (Dy - Dg)/2
-    floor_clearance: float = 0.010  # lowest pick tip above the floor
-    start_engagement: float = 1.0  # how far the drum is sumped in at t = 0: 1 = fully engaged (a steady cut), 0 = tangent
+    vane_diameter: StrictFloat = Field(0.90, gt=0.0, description="Dy: outer diameter of the helical vanes (blade tips), m")
+    width: StrictFloat = Field(0.90, gt=0.0, description="B: drum width = web depth, face end (y = 0) to end plate outer face, m")
+    barrel_ratio: StrictFloat = Field(0.50, gt=0.0, lt=1.0, description="Dg/Dy: barrel (hub) diameter over vane diameter")
+    helical_angle: StrictFloat = Field(15.0, gt=0.0, lt=60.0, description="alpha, deg, from the plane perpendicular to the axis, at Dy")
+    n_vanes: StrictInt = Field(3, ge=2, le=4, description="Z: number of vanes")
+    vane_thickness: StrictFloat = Field(0.030, gt=0.0, description="normal thickness of a vane plate, m")
+    end_plate_thickness: StrictFloat = Field(0.040, gt=0.0, description="end plate (deep end, y = B) thickness, m; its diameter is Dy")
+    rpm: StrictFloat = Field(45.0, gt=0.0, description="rev/min; the sense of rotation follows loading_mode")
+    min_vane_height: StrictFloat = Field(0.020, gt=0.0, description="smallest allowed (Dy - Dg)/2, m")
+    floor_clearance: StrictFloat = Field(0.010, ge=0.0, description="lowest pick tip above the floor, m")
+    start_engagement: StrictFloat = Field(1.0, ge=0.0, le=1.0, description="how far the drum is sumped in at t = 0: 1 = fully engaged (a steady cut), 0 = tangent")
 
     @property
     def barrel_diameter(self) -> float:
@@ -116,89 +122,89 @@ class DrumConfig:
         return self.rpm * 2.0 * math.pi / 60.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class PicksConfig:
     """Picks: tapered square-section bits, radial, on the vane tips and the end plate rim."""
 
-    per_vane: int = 6  # picks along each vane tip
-    end_plate: int = 8  # picks around the end plate rim
-    protrusion: float = 0.060  # pick tip beyond the vane tip (radial), m
-    size: float = 0.030  # side of the square pick base, m
-    tip_ratio: float = 0.4  # side of the tip / side of the base
+    per_vane: StrictInt = Field(6, ge=0, description="picks along each vane tip")
+    end_plate: StrictInt = Field(8, ge=0, description="picks around the end plate rim")
+    protrusion: StrictFloat = Field(0.060, gt=0.0, description="pick tip beyond the vane tip (radial), m")
+    size: StrictFloat = Field(0.030, gt=0.0, description="side of the square pick base, m")
+    tip_ratio: StrictFloat = Field(0.4, gt=0.0, le=1.0, description="side of the tip / side of the base")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class CoalWallConfig:
-    """The coal wall box ahead of the drum (the bonded wall itself: issue 3)."""
+    """The coal wall box ahead of the drum (m)."""
 
-    length: float = 2.5  # along x (haulage), m
-    depth: float = 0.9  # along y (web depth), from the face y = 0, m
-    height: float = 1.05  # along z, from the floor, m
+    length: StrictFloat = Field(2.5, gt=0.0, description="along x (haulage), m")
+    depth: StrictFloat = Field(0.9, gt=0.0, description="along y (web depth), from the face y = 0, m")
+    height: StrictFloat = Field(1.05, gt=0.0, description="along z, from the floor, m")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class ConveyorConfig:
     """Armoured face conveyor along x on the −y side (m)."""
 
-    gap: float = 0.10  # face (y = 0) to the outer face of the near sidewall (y = −gap)
-    width: float = 0.70  # outer width, near sidewall to far sidewall
-    pan_height: float = 0.10  # top of the pan (the groove floor) above the floor
-    pan_thickness: float = 0.020
-    sidewall_height: float = 0.25  # near (face-side) sidewall top above the floor
-    far_sidewall_height: float = 0.45  # far (spill plate) sidewall top above the floor
-    sidewall_thickness: float = 0.020
-    prefill_gap: bool = True  # the gap behind the drum axis starts full of loose coal (a cut under way)
-    carries_away: bool = True  # the chain carries off coal that lies in the groove (no pile builds up; run.py)
+    gap: StrictFloat = Field(0.10, gt=0.0, description="face (y = 0) to the outer face of the near sidewall (y = −gap), m")
+    width: StrictFloat = Field(0.70, gt=0.0, description="outer width, near sidewall to far sidewall, m")
+    pan_height: StrictFloat = Field(0.10, gt=0.0, description="top of the pan (the groove floor) above the floor, m")
+    pan_thickness: StrictFloat = Field(0.020, gt=0.0, description="pan plate thickness, m")
+    sidewall_height: StrictFloat = Field(0.25, gt=0.0, description="near (face-side) sidewall top above the floor, m")
+    far_sidewall_height: StrictFloat = Field(0.45, gt=0.0, description="far (spill plate) sidewall top above the floor, m")
+    sidewall_thickness: StrictFloat = Field(0.020, gt=0.0, description="sidewall plate thickness, m")
+    prefill_gap: StrictBool = Field(True, description="the gap behind the drum axis starts full of loose coal (a cut under way)")
+    carries_away: StrictBool = Field(True, description="the chain carries off coal that lies in the groove (no pile builds up)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class RangingArmConfig:
     """Ranging arm: a box beside the drum's face end (y < 0), behind the axis (m)."""
 
-    length: float = 1.2  # from the drum axis back along −x
-    thickness: float = 0.20  # along y
-    height: float = 0.30  # along z, centred on the drum axis
-    clearance: float = 0.010  # between the arm (y = −clearance) and the drum face end (y = 0)
-    hauls: bool = True  # the arm carries the drum: it moves with the haulage (no rotation)
+    length: StrictFloat = Field(1.2, gt=0.0, description="from the drum axis back along −x, m")
+    thickness: StrictFloat = Field(0.20, gt=0.0, description="along y, m")
+    height: StrictFloat = Field(0.30, gt=0.0, description="along z, centred on the drum axis, m")
+    clearance: StrictFloat = Field(0.010, gt=0.0, description="between the arm (y = −clearance) and the drum face end (y = 0), m")
+    hauls: StrictBool = Field(True, description="the arm carries the drum: it moves with the haulage (no rotation)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class FloorConfig:
     """Floor plane z = 0 (m)."""
 
-    margin: float = 0.30  # extent beyond the other parts on every side
+    margin: StrictFloat = Field(0.30, ge=0.0, description="extent beyond the other parts on every side, m")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class MeshConfig:
     """Mesh resolution."""
 
-    segments_per_turn: int = 96  # vane segments per 2π of wrap
-    vane_radial_divisions: int = 2  # between barrel and vane tip
-    barrel_segments: int = 48  # around the barrel
-    end_plate_segments: int = 64  # around the end plate
-    floor_tile: float = 0.25  # floor triangle pairs of about this size, m
+    segments_per_turn: StrictInt = Field(96, ge=12, le=2048, description="vane segments per 2π of wrap")
+    vane_radial_divisions: StrictInt = Field(2, ge=1, le=64, description="vane triangles between barrel and vane tip")
+    barrel_segments: StrictInt = Field(48, ge=8, le=1024, description="segments around the barrel")
+    end_plate_segments: StrictInt = Field(64, ge=8, le=1024, description="segments around the end plate")
+    floor_tile: StrictFloat = Field(0.25, gt=0.0, description="floor triangle pairs of about this size, m")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class ZonesConfig:
     """Zones for the loading metrics (docs/design.md §4)."""
 
-    conveyor_height: float = 0.45  # top of the conveyor zone above the floor, m
-    n_sections: int = 6  # web-depth sections of the wall (paper: 6 × 150 mm)
+    conveyor_height: StrictFloat = Field(0.45, gt=0.0, description="top of the conveyor zone above the floor, m")
+    n_sections: StrictInt = Field(6, ge=1, le=1000, description="web-depth sections of the wall (paper: 6 × 150 mm)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class MetricsConfig:
     """Metric settings (s, kg/m³)."""
 
-    steady_window_start: float = 4.0  # earliest start of the steady window (its start is chosen by MSER)
-    steady_window_end: float = 10.0
-    bulk_density: float = 0.0  # kg/m³, rho_bulk for the filling rate (Eq. 3); 0 = the named coal's measured pour
-    rest_speed: float = 0.05  # m/s: cut coal out of the drum's reach and slower than this has a fate
+    steady_window_start: StrictFloat = Field(4.0, ge=0.0, description="earliest start of the steady window, s (its start is chosen by MSER)")
+    steady_window_end: StrictFloat = Field(10.0, gt=0.0, description="end of the steady window, s")
+    bulk_density: StrictFloat = Field(0.0, ge=0.0, description="rho_bulk for the filling rate (Eq. 3), kg/m³; 0 = the named coal's measured pour")
+    rest_speed: StrictFloat = Field(0.05, gt=0.0, description="cut coal out of the drum's reach and slower than this (m/s) has a fate")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class CoalConfig:
     """Coal particles (docs/design.md §3.1): material, size and the named coal whose contact coefficients
     and rolling law they take (``model``, :mod:`dem.coals`; default ``coal-calibrated``, the
@@ -206,20 +212,20 @@ class CoalConfig:
     is a particle: its shape and size spread must be ``shape`` and ``radius_spread``, which
     default to the named coal's when ``coal.model`` is given (:func:`resolve`).
 
-    ``youngs_modulus`` is the *reduced* stiffness of DEM practice (the seed's coal is
+    ``youngs_modulus`` is the *reduced* stiffness of DEM practice (the source study's coal is
     4.25 GPa): 1e8 Pa makes the time step ~6.5x longer, and the metrics here are about
     particle transport, not contact stresses. It is reported in every summary."""
 
-    model: str = "coal-calibrated"  # named coal (dem.coals): rolling law and friction pairs, calibrated to the heap
-    shape: str = "sphere"  # "sphere" or a lump of dem.clumps.SHAPES ("pyramid": the source study's)
-    radius: float = 0.015  # volume-equivalent radius of a lump, m
-    radius_spread: float = 0.10  # radii uniform in radius × (1 ± spread)
-    density: float = 1280.0  # kg/m³
-    youngs_modulus: float = 1.0e8  # Pa (reduced; the seed's coal: 4.25e9)
-    poisson_ratio: float = 0.28
+    model: StrictStr = Field("coal-calibrated", description="named coal (dem.coals): rolling law and friction pairs, calibrated to the heap")
+    shape: StrictStr = Field("sphere", description='"sphere" or a lump of dem.clumps.SHAPES ("pyramid": the source study\'s)')
+    radius: StrictFloat = Field(0.015, gt=0.0, description="volume-equivalent radius of a lump, m")
+    radius_spread: StrictFloat = Field(0.10, ge=0.0, lt=0.5, description="radii uniform in radius × (1 ± spread)")
+    density: StrictFloat = Field(1280.0, gt=0.0, description="particle density, kg/m³")
+    youngs_modulus: StrictFloat = Field(1.0e8, gt=0.0, description="Pa (reduced; the source study's coal: 4.25e9)")
+    poisson_ratio: StrictFloat = Field(0.28, ge=0.0, lt=0.5, description="Poisson's ratio")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class BondsConfig:
     """Parallel bonds of the coal wall (docs/design.md §3.3; dem.bonds).
 
@@ -243,33 +249,33 @@ class BondsConfig:
     bond radius; λ = 0.5 makes the bonded wall ~4x softer than λ = 1 (still as stiff as its
     particles' contacts) and doubles the bonds' stable step."""
 
-    normal_strength: float = 2.5e5  # σc, Pa
-    shear_strength: float = 5.0e5  # τc, Pa
-    compressive_strength: float = 2.5e6  # σcc, Pa: 10 σc, coal's ratio of compressive to tensile strength
-    radius_multiplier: float = 0.5  # λ: bond radius λ·min(R1, R2)
-    modulus_ratio: float = 1.0  # bond modulus Ē over the coal's Young's modulus
-    gap: float = 0.1  # bond every pair closer than gap × the smallest radius
-    damping: float = 0.1  # ratio of critical damping of the bond springs
+    normal_strength: StrictFloat = Field(2.5e5, gt=0.0, description="σc, Pa")
+    shear_strength: StrictFloat = Field(5.0e5, gt=0.0, description="τc, Pa")
+    compressive_strength: StrictFloat = Field(2.5e6, gt=0.0, description="σcc, Pa: 10 σc, coal's ratio of compressive to tensile strength")
+    radius_multiplier: StrictFloat = Field(0.5, gt=0.0, le=1.0, description="λ: bond radius λ·min(R1, R2)")
+    modulus_ratio: StrictFloat = Field(1.0, gt=0.0, le=10.0, description="bond modulus Ē over the coal's Young's modulus")
+    gap: StrictFloat = Field(0.1, ge=0.0, le=0.25, description="bond every pair closer than gap × the smallest radius")
+    damping: StrictFloat = Field(0.1, ge=0.0, le=1.0, description="ratio of critical damping of the bond springs")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class RunConfig:
     """Run settings that the scene needs to check (the wall must last the run)."""
 
-    duration: float = 10.0  # simulated time, s
-    dt_fraction: float = 0.2  # time step as a fraction of the smaller of Rayleigh and bond steps
-    sample_interval: float = 0.05  # timeseries sampling, s
-    activation_margin: float = 2.0  # wall particles wake within the cutting radius + this × diameter
-    packing_friction: float = 0.3  # sliding friction while the wall packing settles
+    duration: StrictFloat = Field(10.0, gt=0.0, description="simulated time, s")
+    dt_fraction: StrictFloat = Field(0.2, gt=0.0, le=1.0, description="time step as a fraction of the smaller of Rayleigh and bond steps")
+    sample_interval: StrictFloat = Field(0.05, gt=0.0, description="timeseries sampling, s")
+    activation_margin: StrictFloat = Field(2.0, ge=0.0, description="wall particles wake within the cutting radius + this × diameter")
+    packing_friction: StrictFloat = Field(0.3, ge=0.0, le=2.0, description="sliding friction while the wall packing settles")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class ShearerConfig:
     """The whole resolved scene config (frozen; :meth:`to_dict` is JSON-serialisable)."""
 
-    preset: str = "paper"
-    loading_mode: str = "ejection"  # "ejection" | "pushing" (see geometry.rotation_sign)
-    haulage_speed: float = 1.65  # m/min along +x
+    preset: StrictStr = Field("paper", description="the preset the config was resolved from (smoke, lab, paper)")
+    loading_mode: LoadingMode = Field("ejection", description="sense of rotation (see geometry.rotation_sign)")
+    haulage_speed: StrictFloat = Field(1.65, ge=0.0, description="haulage speed along +x, m/min")
     drum: DrumConfig = field(default_factory=DrumConfig)
     picks: PicksConfig = field(default_factory=PicksConfig)
     coal_wall: CoalWallConfig = field(default_factory=CoalWallConfig)
@@ -408,70 +414,6 @@ PRESET_SCOPE: dict[str, str] = {
 
 # --------------------------------------------------------------------------- rules
 
-# key -> (lo, hi, lo_inclusive, hi_inclusive); None = unbounded
-_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
-    "haulage_speed": (0.0, None, True, False),
-    "drum.vane_diameter": (0.0, None, False, False),
-    "drum.width": (0.0, None, False, False),
-    "drum.barrel_ratio": (0.0, 1.0, False, False),
-    "drum.helical_angle": (0.0, 60.0, False, False),
-    "drum.n_vanes": (2, 4, True, True),
-    "drum.vane_thickness": (0.0, None, False, False),
-    "drum.end_plate_thickness": (0.0, None, False, False),
-    "drum.rpm": (0.0, None, False, False),
-    "drum.min_vane_height": (0.0, None, False, False),
-    "drum.floor_clearance": (0.0, None, True, False),
-    "drum.start_engagement": (0.0, 1.0, True, True),
-    "picks.per_vane": (0, None, True, False),
-    "picks.end_plate": (0, None, True, False),
-    "picks.protrusion": (0.0, None, False, False),
-    "picks.size": (0.0, None, False, False),
-    "picks.tip_ratio": (0.0, 1.0, False, True),
-    "coal_wall.length": (0.0, None, False, False),
-    "coal_wall.depth": (0.0, None, False, False),
-    "coal_wall.height": (0.0, None, False, False),
-    "conveyor.gap": (0.0, None, False, False),
-    "conveyor.width": (0.0, None, False, False),
-    "conveyor.pan_height": (0.0, None, False, False),
-    "conveyor.pan_thickness": (0.0, None, False, False),
-    "conveyor.sidewall_height": (0.0, None, False, False),
-    "conveyor.far_sidewall_height": (0.0, None, False, False),
-    "conveyor.sidewall_thickness": (0.0, None, False, False),
-    "ranging_arm.length": (0.0, None, False, False),
-    "ranging_arm.thickness": (0.0, None, False, False),
-    "ranging_arm.height": (0.0, None, False, False),
-    "ranging_arm.clearance": (0.0, None, False, False),
-    "floor.margin": (0.0, None, True, False),
-    "mesh.segments_per_turn": (12, 2048, True, True),
-    "mesh.vane_radial_divisions": (1, 64, True, True),
-    "mesh.barrel_segments": (8, 1024, True, True),
-    "mesh.end_plate_segments": (8, 1024, True, True),
-    "mesh.floor_tile": (0.0, None, False, False),
-    "zones.conveyor_height": (0.0, None, False, False),
-    "zones.n_sections": (1, 1000, True, True),
-    "metrics.steady_window_start": (0.0, None, True, False),
-    "metrics.steady_window_end": (0.0, None, False, False),
-    "metrics.bulk_density": (0.0, None, True, False),
-    "metrics.rest_speed": (0.0, None, False, False),
-    "run.duration": (0.0, None, False, False),
-    "run.dt_fraction": (0.0, 1.0, False, True),
-    "run.sample_interval": (0.0, None, False, False),
-    "run.activation_margin": (0.0, None, True, False),
-    "run.packing_friction": (0.0, 2.0, True, True),
-    "coal.radius": (0.0, None, False, False),
-    "coal.radius_spread": (0.0, 0.5, True, False),
-    "coal.density": (0.0, None, False, False),
-    "coal.youngs_modulus": (0.0, None, False, False),
-    "coal.poisson_ratio": (0.0, 0.5, True, False),
-    "bonds.normal_strength": (0.0, None, False, False),
-    "bonds.shear_strength": (0.0, None, False, False),
-    "bonds.compressive_strength": (0.0, None, False, False),
-    "bonds.radius_multiplier": (0.0, 1.0, False, True),
-    "bonds.modulus_ratio": (0.0, 10.0, False, True),
-    "bonds.gap": (0.0, 0.25, True, True),
-    "bonds.damping": (0.0, 1.0, True, True),
-}
-
 # keys of earlier versions: what replaced them (an old config gets this, not "unknown key")
 _RENAMED = {"drum.start_embedment": "drum.start_engagement (a fraction of the cutting radius: 1 = fully "
                                     "engaged at t = 0, the steady cut; 0 = the wall tangent to the cutting circle)"}
@@ -534,47 +476,23 @@ def _normalise_overrides(overrides: Mapping[str, Any] | Iterable[str] | None) ->
     return parse_set(list(overrides))
 
 
-def _coerce(key: str, tp: type, value: Any) -> Any:
-    """``value`` as type ``tp`` (float, int, bool, str), or a ConfigError naming ``key``."""
+def _plain(tp: Any, value: Any) -> Any:
+    """``value`` as the schema expects it: a numpy scalar as its Python value, and a string
+    given for a number or a flag (the CLI's ``--set``) read as one; anything else unchanged,
+    for the schema to judge."""
+    if hasattr(value, "item") and callable(value.item) and not isinstance(value, (str, bytes)):
+        value = value.item()
+    if not isinstance(value, str) or tp is str or typing.get_origin(tp) is Literal:
+        return value
+    text = value.strip()
     if tp is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0", "yes", "no"):
-            return value.strip().lower() in ("true", "1", "yes")
-        raise ConfigError(f"{key} must be true or false, got {value!r}")
-    if tp is str:
-        if isinstance(value, str):
-            return value
-        raise ConfigError(f"{key} must be a string, got {value!r} ({type(value).__name__})")
-    if tp is int:
-        if isinstance(value, bool):
-            raise ConfigError(f"{key} must be an integer, got {value!r}")
-        if isinstance(value, numbers.Integral):
-            return int(value)
-        if isinstance(value, numbers.Real) and math.isfinite(value) and float(value).is_integer():
-            return int(value)
-        if isinstance(value, str):
-            try:
-                return int(value.strip())
-            except ValueError:
-                pass
-        raise ConfigError(f"{key} must be an integer, got {value!r}")
-    if tp is float:
-        if isinstance(value, bool):
-            raise ConfigError(f"{key} must be a number, got {value!r}")
-        if isinstance(value, numbers.Real):
-            v = float(value)
-        elif isinstance(value, str):
-            try:
-                v = float(value.strip())
-            except ValueError:
-                raise ConfigError(f"{key} must be a number, got {value!r}") from None
-        else:
-            raise ConfigError(f"{key} must be a number, got {value!r} ({type(value).__name__})")
-        if not math.isfinite(v):
-            raise ConfigError(f"{key} must be a finite number, got {value!r}")
-        return v
-    raise TypeError(f"unsupported config type {tp} for {key}")  # pragma: no cover
+        return {"true": True, "false": False, "yes": True, "no": False, "1": True, "0": False}.get(text.lower(), value)
+    for convert in ((int,) if tp is int else (int, float) if tp is float else ()):
+        try:
+            return convert(text)
+        except ValueError:
+            pass
+    return value
 
 
 def _apply(base: ShearerConfig, flat: Mapping[str, Any]) -> ShearerConfig:
@@ -587,26 +505,16 @@ def _apply(base: ShearerConfig, flat: Mapping[str, Any]) -> ShearerConfig:
     if unknown:
         raise ConfigError(
             f"unknown shearer config key(s) {', '.join(unknown)}; allowed keys: {', '.join(sorted(leaf))}")
-    errors: list[str] = []
-    coerced: dict[str, Any] = {}
+    data = base.to_dict()
     for k, v in flat.items():
-        try:
-            coerced[k] = _coerce(k, leaf[k], v)
-        except ConfigError as exc:
-            errors.append(str(exc))
+        *sections, name = k.split(".")
+        node = data
+        for sec in sections:
+            node = node[sec]
+        node[name] = _plain(leaf[k], v)
+    cfg, errors = _validate_schema(ShearerConfig, data)
     if errors:
         raise ConfigError("invalid shearer config:\n  - " + "\n  - ".join(errors))
-    top: dict[str, Any] = {}
-    sections: dict[str, dict[str, Any]] = {}
-    for k, v in coerced.items():
-        if "." in k:
-            s, name = k.split(".", 1)
-            sections.setdefault(s, {})[name] = v
-        else:
-            top[k] = v
-    for s, vals in sections.items():
-        top[s] = dataclasses.replace(getattr(base, s), **vals)
-    cfg = dataclasses.replace(base, **top)
     validate(cfg)
     return cfg
 
@@ -651,17 +559,9 @@ def _particle_of_model(flat: dict, given: Mapping[str, Any]) -> None:
 # --------------------------------------------------------------------------- validation
 
 
-def _range_text(lo, hi, lo_inc, hi_inc) -> str:
-    if lo is not None and hi is not None:
-        return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
-    if lo is not None:
-        return f"{'>=' if lo_inc else '>'} {lo:g}"
-    return f"{'<=' if hi_inc else '<'} {hi:g}"
-
-
 def validate(cfg: ShearerConfig) -> None:
-    """Check every value and the geometry as a whole; raise one ConfigError listing all."""
-    flat = cfg.flat()
+    """Check what the schema cannot (the named coal, the geometry as a whole); raise one
+    ConfigError listing all. Each field's type and range were checked when ``cfg`` was built."""
     errors: list[str] = []
     from ..clumps import SHAPES
 
@@ -686,18 +586,6 @@ def validate(cfg: ShearerConfig) -> None:
             errors.append(f"coal.model {cfg.coal.model!r} is calibrated for sizes r(1 ± {named.radius_spread:g}), but "
                           f"coal.radius_spread is {cfg.coal.radius_spread:g}: set coal.radius_spread = "
                           f"{named.radius_spread:g} (the particle the calibration heaped)")
-    if cfg.loading_mode not in LOADING_MODES:
-        errors.append(f"loading_mode must be one of {', '.join(LOADING_MODES)}, got {cfg.loading_mode!r}")
-    for key, (lo, hi, lo_inc, hi_inc) in _RANGES.items():
-        v = flat[key]
-        ok = True
-        if lo is not None:
-            ok &= v >= lo if lo_inc else v > lo
-        if hi is not None:
-            ok &= v <= hi if hi_inc else v < hi
-        if not ok:
-            unit = " deg" if key.endswith("angle") else ""
-            errors.append(f"{key} = {v!r}{unit} is out of range: allowed {_range_text(lo, hi, lo_inc, hi_inc)}")
     if not errors:  # cross-checks need sane single values
         errors += _geometry_errors(cfg)
     if errors:

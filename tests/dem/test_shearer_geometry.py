@@ -138,7 +138,7 @@ def test_a_named_coal_brings_its_particle():
     ({"drum.n_vanes": "three"}, "drum.n_vanes", "integer"),
     ({"drum.width": "wide"}, "drum.width", "number"),
     ({"drum.width": True}, "drum.width", "number"),
-    ({"loading_mode": 3}, "loading_mode", "string"),
+    ({"loading_mode": 3}, "loading_mode", "one of ejection, pushing (got 3)"),
     ({"ranging_arm.hauls": "maybe"}, "ranging_arm.hauls", "true or false"),
 ])
 def test_bad_config_is_a_clear_error_naming_the_key_and_range(overrides, key, allowed):
