@@ -176,6 +176,8 @@ def _line(err: Mapping[str, Any], schema: type) -> str:
         return f"{path}: unknown key" + (f" (allowed: {allowed})" if allowed else "")
     info, _ = _walk(schema, loc)
     if kind == "missing" or kind == "missing_argument":
+        if info is not None and _fields(_leaf(info.annotation)):
+            return f"{path}: required table missing"
         what = _KIND.get(_type_name(info.annotation), "") if info is not None else ""
         return f"{path}: required key missing" + (f" ({what})" if what else "")
     if kind in _TYPE_ERRORS:

@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from pydantic import ConfigDict, Field, StrictFloat, StrictInt
+from pydantic.dataclasses import dataclass as pydantic_dataclass
 from scipy.stats import norm
 
 from optimise.search import Candidate, group_label
@@ -44,17 +46,22 @@ __all__ = ["LoopSettings", "Request", "Confirmation", "ConfirmationLoop", "moved
 ACTIVE, CONVERGED, BUDGET, MAX_ITER = "active", "converged", "budget spent", "max iterations"
 
 
-@dataclass(frozen=True)
+@pydantic_dataclass(frozen=True, config=ConfigDict(extra="forbid", allow_inf_nan=False))
 class LoopSettings:
-    """Stopping rule and size of each round (see module docstring)."""
+    """Stopping rule and size of each round (see module docstring); each field's range is
+    checked when the settings are made (a study's ``[optimise]`` table extends these)."""
 
-    tolerance: float = 0.02
-    confidence: float = 0.95
-    replicates: int = 2
-    top_k: int = 1
-    max_iterations: int = 8
-    budget: int = 40
-    indifference: float = 0.0
+    tolerance: StrictFloat = Field(0.02, gt=0.0, lt=1.0, description=(
+        "largest move of the recommendation, as a fraction of each continuous input's range, that counts as stable"))
+    confidence: StrictFloat = Field(0.95, gt=0.0, lt=1.0, description=(
+        "level of the predicted interval a confirmation must fall in"))
+    replicates: StrictInt = Field(2, ge=1, description="DEM runs per confirmed candidate")
+    top_k: StrictInt = Field(1, ge=1, description="candidates confirmed per group and round")
+    max_iterations: StrictInt = Field(8, ge=1, description="confirmation rounds per group at most")
+    budget: StrictInt = Field(40, ge=1, description="DEM runs of the whole study, design of experiments included")
+    indifference: StrictFloat = Field(0.0, ge=0.0, description=(
+        "margin in objective units (e.g. points of loading rate): a group also stops when moving gains less, "
+        "confidently; 0 = off"))
 
 
 @dataclass(frozen=True)

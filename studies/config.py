@@ -4,6 +4,8 @@ Every problem is reported with the dotted path of the offending key, e.g.
 ``optimise.budget: must be ≥ 1 (got 0)`` or ``design.foo: unknown key (allowed: ...)``;
 all problems of a file are collected and raised together as one :class:`StudyConfigError`.
 
+Each section is a schema dataclass (:mod:`dem.schema`): every key's type, default, range and
+meaning are written once, in its field; the rules across keys are :func:`_cross_problems`.
 The format is documented, with an annotated example, in ``studies/README.md``.
 """
 from __future__ import annotations
@@ -16,10 +18,17 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+import typing
+from dataclasses import field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Annotated, Any, Literal
 
+from pydantic import AfterValidator, Field, StrictBool, StrictFloat, StrictInt, StrictStr
+from pydantic.dataclasses import dataclass
+
+from dem.schema import CONFIG
+from dem.schema import validate as validate_schema
+from optimise.confirm import LoopSettings
 from studies.evaluators import spec_problem
 
 __all__ = [
@@ -41,9 +50,12 @@ __all__ = [
     "canonical_json",
 ]
 
-ACQUISITIONS = ("mean", "ei", "ucb")
-DIRECTIONS = ("maximize", "minimize")
-DOE_METHODS = ("lhs", "sobol", "grid")
+Acquisition = Literal["mean", "ei", "ucb"]
+Direction = Literal["maximize", "minimize"]
+DoeMethod = Literal["lhs", "sobol", "grid"]
+ACQUISITIONS: tuple[str, ...] = typing.get_args(Acquisition)
+DIRECTIONS: tuple[str, ...] = typing.get_args(Direction)
+DOE_METHODS: tuple[str, ...] = typing.get_args(DoeMethod)
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _STUDY_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -57,19 +69,56 @@ class StudyConfigError(ValueError):
         super().__init__(head + "\n  ".join(self.errors) if head else "\n".join(self.errors))
 
 
+# --------------------------------------------------------------------------- value checks
+
+
+def _check(problem: typing.Callable[[Any], str | None]) -> AfterValidator:
+    """A field check from a function that returns what is wrong (or None)."""
+
+    def run(value: Any) -> Any:
+        msg = problem(value)
+        if msg:
+            raise ValueError(msg)
+        return value
+
+    return AfterValidator(run)
+
+
+def _bounds_problem(b: list[float]) -> str | None:
+    if len(b) != 2:
+        return f"must be [lower, upper] (got {len(b)} numbers)"
+    if not b[0] < b[1]:
+        return f"empty range [{b[0]:g}, {b[1]:g}] (lower bound must be < upper)"
+    return None
+
+
+def _values_problem(v: list[str]) -> str | None:
+    if not v:
+        return "empty list of values"
+    return None if len(set(v)) == len(v) else f"values must be distinct (got {v})"
+
+
+Name = Annotated[StrictStr, _check(lambda v: None if _NAME_RE.match(v) else "input names must be identifiers")]
+Bounds = Annotated[list[StrictFloat], _check(_bounds_problem), AfterValidator(tuple)]
+Values = Annotated[list[StrictStr], _check(_values_problem)]
+Scalar = StrictBool | StrictInt | StrictFloat | StrictStr
+
+
 # --------------------------------------------------------------------------- sections
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class StudySection:
     """``[study]``: name (used for the default results directory), master seed, description."""
 
-    name: str
-    seed: int = 0
-    description: str = ""
+    name: Annotated[StrictStr, _check(lambda v: None if _STUDY_NAME_RE.match(v) else
+                                      "must be a plain name (letters, digits, _ . -)")] = Field(
+        description="the study's name: the default results directory is results/<name>")
+    seed: StrictInt = Field(0, ge=0, description="master seed: every run's seed derives from it")
+    description: StrictStr = Field("", description="free text, shown in the report")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class DesignSpace:
     """``[design]``: what varies.
 
@@ -78,9 +127,9 @@ class DesignSpace:
     mode); ``fixed`` holds constant inputs handed to every run (e.g. helical_angle = 15).
     """
 
-    continuous: dict[str, tuple[float, float]]
-    categorical: dict[str, list[str]] = field(default_factory=dict)
-    fixed: dict[str, Any] = field(default_factory=dict)
+    continuous: dict[Name, Bounds] = Field(min_length=1, description="input = [lower, upper]")
+    categorical: dict[Name, Values] = Field(default_factory=dict, description="input = [value, ...]: one optimisation per combination")
+    fixed: dict[StrictStr, Scalar] = Field(default_factory=dict, description="input = value, handed to every run")
 
     @property
     def groups(self) -> list[dict[str, str]]:
@@ -91,7 +140,7 @@ class DesignSpace:
         return [dict(zip(names, combo)) for combo in itertools.product(*self.categorical.values())]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class DemSection:
     """``[dem]``: which evaluator runs a design point, at which preset, with which overrides.
 
@@ -101,12 +150,13 @@ class DemSection:
     parameters such as ``noise``).
     """
 
-    evaluator: str = "dem:shearer"
-    preset: str = "smoke"
-    overrides: dict[str, Any] = field(default_factory=dict)
+    evaluator: Annotated[StrictStr, _check(spec_problem)] = Field(
+        "dem:shearer", description='"dem:shearer", "analytic:<name>" or "python:<module>:<attr>"')
+    preset: StrictStr = Field("smoke", description="the DEM preset the study answers for (smoke, lab, paper)")
+    overrides: dict[StrictStr, Any] = Field(default_factory=dict, description="scenario config keys for every run")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class DoeSection:
     """``[doe]``: the initial design of experiments, crossed with every categorical group.
 
@@ -115,15 +165,16 @@ class DoeSection:
     ``replicates`` times with different seeds; ``seed`` defaults to ``study.seed``.
     """
 
-    method: str = "lhs"
-    n: int = 8
-    levels: dict[str, int] = field(default_factory=dict)
-    replicates: int = 1
-    scramble: bool = True
-    seed: int | None = None
+    method: DoeMethod = Field("lhs", description="lhs, sobol or grid")
+    n: StrictInt = Field(8, ge=2, description="points per group (lhs, sobol)")
+    levels: dict[StrictStr, Annotated[StrictInt, Field(ge=1)]] = Field(
+        default_factory=dict, description="grid levels per continuous input")
+    replicates: StrictInt = Field(1, ge=1, description="runs per point, each with its own seed")
+    scramble: StrictBool = Field(True, description="scrambled Sobol' points")
+    seed: StrictInt | None = Field(None, ge=0, description="default study.seed")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class FidelityLevel:
     """``[[fidelities]]``: one DEM preset of a multi-fidelity study; the levels cheapest first.
 
@@ -136,43 +187,48 @@ class FidelityLevel:
     confirmation runs there.
     """
 
-    preset: str
-    cost: float
-    doe_n: int
+    preset: StrictStr = Field(description="a DEM preset")
+    cost: StrictFloat = Field(gt=0.0, description="one run's stated cost, core-seconds")
+    doe_n: StrictInt = Field(ge=1, description="design-of-experiments points per group at this level")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class SurrogateSection:
     """``[surrogate]``: outputs to model and extra keyword options for ``GPSurrogate``."""
 
-    outputs: list[str] = field(default_factory=lambda: ["loading_rate", "axial_velocity"])
-    seed: int | None = None
-    options: dict[str, Any] = field(default_factory=dict)
+    outputs: Annotated[list[StrictStr], _check(lambda v: None if v and len(set(v)) == len(v) else
+                                               "must be a non-empty list of distinct names")] = Field(
+        default_factory=lambda: ["loading_rate", "axial_velocity"], description="run outputs to model")
+    seed: StrictInt | None = Field(None, ge=0, description="default study.seed")
+    options: dict[StrictStr, Any] = Field(default_factory=dict, description="keyword options of GPSurrogate")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class Constraint:
     """``[[optimise.constraints]]``: bounds on a predicted output mean (min and/or max)."""
 
-    output: str
-    min: float | None = None
-    max: float | None = None
+    output: StrictStr = Field(description="a surrogate output")
+    min: StrictFloat | None = Field(None, description="lowest allowed predicted mean")
+    max: StrictFloat | None = Field(None, description="highest allowed predicted mean")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class ParetoSection:
     """``[optimise.pareto]``: the multi-objective search (NSGA-II on the surrogate means)."""
 
-    enabled: bool = True
-    objectives: list[str] = field(default_factory=lambda: ["loading_rate", "axial_velocity"])
-    directions: list[str] = field(default_factory=lambda: ["maximize", "maximize"])
-    n_trials: int = 400
-    population: int = 40
+    enabled: StrictBool = Field(True, description="run the Pareto search")
+    objectives: list[StrictStr] = Field(default_factory=lambda: ["loading_rate", "axial_velocity"],
+                                        description="two or more surrogate outputs")
+    directions: list[Direction] = Field(default_factory=lambda: ["maximize", "maximize"],
+                                        description="maximize or minimize, one per objective")
+    n_trials: StrictInt = Field(400, ge=1, description="NSGA-II trials")
+    population: StrictInt = Field(40, ge=2, description="NSGA-II population")
 
 
-@dataclass(frozen=True)
-class OptimiseSection:
-    """``[optimise]``: search of the surrogate and the confirm–refit loop.
+@dataclass(frozen=True, config=CONFIG)
+class OptimiseSection(LoopSettings):
+    """``[optimise]``: search of the surrogate and the confirm–refit loop (the loop's own settings,
+    :class:`optimise.confirm.LoopSettings`, and these).
 
     ``budget`` is the total number of DEM runs of the study (design of experiments
     included); ``budget_core_s`` (with ``[[fidelities]]``; 0: none) caps their stated cost in
@@ -187,26 +243,20 @@ class OptimiseSection:
     what one round of confirmations costs.
     """
 
-    objective: str = "loading_rate"
-    direction: str = "maximize"
-    acquisition: str = "mean"
-    kappa: float = 2.0
-    n_trials: int = 200
-    top_k: int = 1
-    replicates: int = 2
-    tolerance: float = 0.02
-    confidence: float = 0.95
-    indifference: float = 0.0
-    infill: int = 0
-    budget: int = 40
-    budget_core_s: float = 0.0
-    max_iterations: int = 8
-    storage: str = ""
-    constraints: list[Constraint] = field(default_factory=list)
-    pareto: ParetoSection = field(default_factory=ParetoSection)
+    objective: StrictStr = Field("loading_rate", description="the surrogate output to optimise")
+    direction: Direction = Field("maximize", description="maximize or minimize")
+    acquisition: Acquisition = Field("mean", description="what the search maximises: mean, ei or ucb")
+    kappa: StrictFloat = Field(2.0, ge=0.0, description="ucb: mean + kappa × std")
+    n_trials: StrictInt = Field(200, ge=1, description="optuna trials per group")
+    infill: StrictInt = Field(0, ge=0, description="cost-aware infill rounds before the confirmations")
+    budget_core_s: StrictFloat = Field(0.0, ge=0.0, description="cap on the stated core-seconds (with [[fidelities]]); 0 = none")
+    storage: Annotated[StrictStr, _check(lambda v: _storage_problem(v))] = Field(
+        "", description='"" (a journal in the results directory), "journal:PATH" or a database URL')
+    constraints: list[Constraint] = Field(default_factory=list, description="bounds on predicted outputs")
+    pareto: ParetoSection = Field(default_factory=ParetoSection, description="the multi-objective search")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class ExecutionSection:
     """``[execution]``: where runs go.
 
@@ -215,23 +265,24 @@ class ExecutionSection:
     retried ``retries`` times; ``cache_dir`` defaults to ``<results>/cache``.
     """
 
-    jobs: int = 0
-    numba_threads: int = 0
-    scheduler: str = ""
-    retries: int = 1
-    cache_dir: str = ""
+    jobs: StrictInt = Field(0, ge=0, description="runs at a time; 0 = one per core")
+    numba_threads: StrictInt = Field(0, ge=0, description="threads per run; 0 = cores // jobs")
+    scheduler: Annotated[StrictStr, _check(lambda v: _scheduler_problem(v))] = Field(
+        "", description="a Dask scheduler address [tcp://]HOST:PORT; empty = local processes")
+    retries: StrictInt = Field(1, ge=0, description="retries of a failed run")
+    cache_dir: StrictStr = Field("", description="run cache; default <results>/cache")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class OutputsSection:
     """``[outputs]``: results directory (default ``results/<study.name>``), plots, report."""
 
-    dir: str = ""
-    plots: bool = True
-    report: bool = True
+    dir: StrictStr = Field("", description="results directory; default results/<study.name>")
+    plots: StrictBool = Field(True, description="write the figures")
+    report: StrictBool = Field(True, description="write report.md")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class StudyConfig:
     """A validated study file."""
 
@@ -243,7 +294,8 @@ class StudyConfig:
     optimise: OptimiseSection = field(default_factory=OptimiseSection)
     execution: ExecutionSection = field(default_factory=ExecutionSection)
     outputs: OutputsSection = field(default_factory=OutputsSection)
-    fidelities: list[FidelityLevel] = field(default_factory=list)
+    fidelities: list[FidelityLevel] = Field(default_factory=list, description=(
+        "[[fidelities]]: the DEM presets of a multi-fidelity study, cheapest first; none = dem.preset alone"))
 
     # -- derived values
     @property
@@ -338,123 +390,6 @@ def _strip_nones(d: Any) -> Any:
     return d
 
 
-# --------------------------------------------------------------------------- reading
-
-
-class _Errors:
-    def __init__(self) -> None:
-        self.items: list[str] = []
-
-    def add(self, path: str, msg: str) -> None:
-        self.items.append(f"{path}: {msg}")
-
-
-def _describe(value: Any) -> str:
-    return f"{type(value).__name__} {value!r}"
-
-
-_MISSING = object()
-
-
-class _Table:
-    """Reads one TOML table, checking types and remembering which keys were used."""
-
-    def __init__(self, data: Any, path: str, errors: _Errors) -> None:
-        self.path = path
-        self.errors = errors
-        if not isinstance(data, dict):
-            errors.add(path, f"must be a table (got {_describe(data)})")
-            data = {}
-        self.data = data
-        self.allowed: list[str] = []
-
-    def _p(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def get(self, key: str, kind: str, default: Any = _MISSING,
-            check: Callable[[Any], str | None] | None = None) -> Any:
-        """Value of ``key`` converted to ``kind``; on error records it and returns ``default``."""
-        self.allowed.append(key)
-        path = self._p(key)
-        if self.data.get(key) is None:  # TOML has no null; None = unset (from to_dict())
-            if default is _MISSING:
-                self.errors.add(path, f"required key missing ({_KIND_TEXT[kind]})")
-                return None
-            return default
-        value = self.data[key]
-        ok, converted = _convert(value, kind)
-        if not ok:
-            self.errors.add(path, f"must be {_KIND_TEXT[kind]} (got {_describe(value)})")
-            return None if default is _MISSING else default
-        if check is not None:
-            problem = check(converted)
-            if problem:
-                self.errors.add(path, f"{problem} (got {converted!r})")
-                return None if default is _MISSING else default
-        return converted
-
-    def sub(self, key: str) -> "_Table":
-        self.allowed.append(key)
-        return _Table(self.data.get(key, {}), self._p(key), self.errors)
-
-    def finish(self) -> None:
-        for key in self.data:
-            if key not in self.allowed:
-                allowed = ", ".join(self.allowed) or "none"
-                self.errors.add(self._p(key), f"unknown key (allowed: {allowed})")
-
-
-_KIND_TEXT = {
-    "int": "an integer",
-    "float": "a number",
-    "str": "a string",
-    "bool": "true or false",
-    "list[str]": "a list of strings",
-    "list[float]": "a list of numbers",
-    "table": "a table",
-    "scalar": "a number, string or boolean",
-}
-
-
-def _convert(value: Any, kind: str) -> tuple[bool, Any]:
-    if kind == "int":
-        return (isinstance(value, int) and not isinstance(value, bool)), value
-    if kind == "float":
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        return ok, float(value) if ok else value
-    if kind == "str":
-        return isinstance(value, str), value
-    if kind == "bool":
-        return isinstance(value, bool), value
-    if kind == "list[str]":
-        return isinstance(value, list) and all(isinstance(v, str) for v in value), value
-    if kind == "list[float]":
-        ok = isinstance(value, list) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-        return ok, [float(v) for v in value] if ok else value
-    if kind == "table":
-        return isinstance(value, dict), value
-    if kind == "scalar":
-        return isinstance(value, (int, float, str, bool)), value
-    raise AssertionError(kind)
-
-
-def _ge(lo: float) -> Callable[[Any], str | None]:
-    return lambda v: None if v >= lo else f"must be ≥ {lo:g}"
-
-
-def _between_open(lo: float, hi: float) -> Callable[[Any], str | None]:
-    return lambda v: None if lo < v < hi else f"must lie strictly between {lo:g} and {hi:g}"
-
-
-def _one_of(options: tuple[str, ...]) -> Callable[[Any], str | None]:
-    return lambda v: None if v in options else f"must be one of {', '.join(options)}"
-
-
-def _finite(v: float) -> str | None:
-    return None if math.isfinite(v) else "must be finite"
-
-
 # --------------------------------------------------------------------------- parsing
 
 
@@ -480,304 +415,119 @@ def load_config(path: str | Path) -> StudyConfig:
 
 def parse_config(data: dict[str, Any], source: str | None = None) -> StudyConfig:
     """Validate a study given as a dict (parsed TOML); raises :class:`StudyConfigError`."""
-    errors = _Errors()
-    root = _Table(data, "", errors)
-
-    # [study]
-    t = root.sub("study")
-    if "study" not in data:
-        errors.add("study", "required table missing (needs at least name = \"...\")")
-    study = StudySection(
-        name=t.get("name", "str", "unnamed" if "study" not in data else _MISSING,
-                   check=lambda v: None if _STUDY_NAME_RE.match(v) else
-                   "must be a plain name (letters, digits, _ . -)") or "unnamed",
-        seed=t.get("seed", "int", 0, check=_ge(0)),
-        description=t.get("description", "str", ""),
-    )
-    t.finish()
-
-    # [design]
-    t = root.sub("design")
-    if "design" not in data:
-        errors.add("design", "required table missing (needs [design.continuous])")
-    cont_t = t.sub("continuous")
-    continuous: dict[str, tuple[float, float]] = {}
-    for key in list(cont_t.data):
-        p = f"design.continuous.{key}"
-        bounds = cont_t.get(key, "list[float]")
-        if bounds is None:
-            continue
-        if not _NAME_RE.match(key):
-            errors.add(p, "input names must be identifiers")
-        elif len(bounds) != 2:
-            errors.add(p, f"must be [lower, upper] (got {len(bounds)} numbers)")
-        elif not all(math.isfinite(b) for b in bounds):
-            errors.add(p, f"bounds must be finite (got {bounds})")
-        elif not bounds[0] < bounds[1]:
-            errors.add(p, f"empty range [{bounds[0]:g}, {bounds[1]:g}] (lower bound must be < upper)")
-        else:
-            continuous[key] = (bounds[0], bounds[1])
-    cont_t.finish()
-    if "design" in data and not cont_t.data:
-        errors.add("design.continuous", "must name at least one continuous input")
-    cat_t = t.sub("categorical")
-    categorical: dict[str, list[str]] = {}
-    for key in list(cat_t.data):
-        p = f"design.categorical.{key}"
-        values = cat_t.get(key, "list[str]")
-        if values is None:
-            continue
-        if not _NAME_RE.match(key):
-            errors.add(p, "input names must be identifiers")
-        elif not values:
-            errors.add(p, "empty list of values")
-        elif len(set(values)) != len(values):
-            errors.add(p, f"values must be distinct (got {values})")
-        elif key in continuous:
-            errors.add(p, "already a continuous input")
-        else:
-            categorical[key] = values
-    cat_t.finish()
-    fix_t = t.sub("fixed")
-    fixed: dict[str, Any] = {}
-    for key in list(fix_t.data):
-        value = fix_t.get(key, "scalar")
-        if value is None:
-            continue
-        if key in continuous or key in categorical:
-            errors.add(f"design.fixed.{key}", "is also a varied input")
-        else:
-            fixed[key] = value
-    fix_t.finish()
-    t.finish()
-    design = DesignSpace(continuous=continuous, categorical=categorical, fixed=fixed)
-
-    # [dem]
-    t = root.sub("dem")
-    dem = DemSection(
-        evaluator=t.get("evaluator", "str", "dem:shearer", check=_evaluator_problem),
-        preset=t.get("preset", "str", "smoke"),
-        overrides=t.get("overrides", "table", {}),
-    )
-    t.finish()
-    for key in dem.overrides:
-        if key == "preset":
-            errors.add("dem.overrides.preset", "set the preset with dem.preset, not in overrides "
-                       f"(dem.preset is {dem.preset!r}; the manifest and the cache keys use it)")
-        elif key == "seed":
-            errors.add("dem.overrides.seed", "run seeds are derived from study.seed (one per run, "
-                       "see runs.csv); change study.seed instead")
-        elif key in ("attempt",):
-            errors.add(f"dem.overrides.{key}", "is set per run by the study runner")
-        elif key in design.continuous or key in design.categorical or key in design.fixed:
-            errors.add(f"dem.overrides.{key}", "is a design input (in [design]); the design "
-                       "value would always win - remove it from overrides")
-
-    # [doe]
-    t = root.sub("doe")
-    method = t.get("method", "str", "lhs", check=_one_of(DOE_METHODS))
-    levels_t = t.sub("levels")
-    levels: dict[str, int] = {}
-    for key in list(levels_t.data):
-        v = levels_t.get(key, "int", None, check=_ge(1))
-        if v is None:
-            continue
-        if key not in continuous:
-            errors.add(f"doe.levels.{key}", f"not a continuous input (have: {', '.join(continuous) or 'none'})")
-        else:
-            levels[key] = v
-    levels_t.finish()
-    doe = DoeSection(
-        method=method,
-        n=t.get("n", "int", 8, check=_ge(2)),
-        levels=levels,
-        replicates=t.get("replicates", "int", 1, check=_ge(1)),
-        scramble=t.get("scramble", "bool", True),
-        seed=t.get("seed", "int", None, check=_ge(0)),
-    )
-    if method == "grid" and not levels:
-        errors.add("doe.levels", "a grid needs levels for at least one continuous input")
-    if method != "grid" and levels:
-        errors.add("doe.levels", f"only used with method = \"grid\" (method is {method!r})")
-    t.finish()
-
-    # [surrogate]
-    t = root.sub("surrogate")
-    surrogate = SurrogateSection(
-        outputs=t.get("outputs", "list[str]", ["loading_rate", "axial_velocity"],
-                      check=lambda v: None if v and len(set(v)) == len(v) else
-                      "must be a non-empty list of distinct names"),
-        seed=t.get("seed", "int", None, check=_ge(0)),
-        options=t.get("options", "table", {}),
-    )
-    t.finish()
-    outputs = surrogate.outputs
-
-    def _output_check(v: str) -> str | None:
-        return None if v in outputs else f"must be one of the surrogate outputs ({', '.join(outputs)})"
-
-    # [optimise]
-    t = root.sub("optimise")
-    constraints: list[Constraint] = []
-    cons_raw = t.data.get("constraints", [])
-    t.allowed.append("constraints")
-    if not isinstance(cons_raw, list):
-        errors.add("optimise.constraints", "must be an array of tables ([[optimise.constraints]])")
-        cons_raw = []
-    for i, c in enumerate(cons_raw):
-        ct = _Table(c, f"optimise.constraints[{i}]", errors)
-        cons = Constraint(
-            output=ct.get("output", "str", check=_output_check),
-            min=ct.get("min", "float", None, check=_finite),
-            max=ct.get("max", "float", None, check=_finite),
-        )
-        ct.finish()
-        if cons.min is None and cons.max is None:
-            errors.add(f"optimise.constraints[{i}]", "needs min and/or max")
-        elif cons.min is not None and cons.max is not None and not cons.min < cons.max:
-            errors.add(f"optimise.constraints[{i}]", f"empty range [{cons.min:g}, {cons.max:g}]")
-        if cons.output is not None:
-            constraints.append(cons)
-    pt = t.sub("pareto")
-    pareto = ParetoSection(
-        enabled=pt.get("enabled", "bool", True),
-        objectives=pt.get("objectives", "list[str]", ["loading_rate", "axial_velocity"]),
-        directions=pt.get("directions", "list[str]", ["maximize", "maximize"]),
-        n_trials=pt.get("n_trials", "int", 400, check=_ge(1)),
-        population=pt.get("population", "int", 40, check=_ge(2)),
-    )
-    pt.finish()
-    if pareto.enabled:
-        if len(pareto.objectives) < 2:
-            errors.add("optimise.pareto.objectives", "needs at least two objectives")
-        for o in pareto.objectives:
-            if o not in outputs:
-                errors.add("optimise.pareto.objectives",
-                           f"{o!r} is not a surrogate output ({', '.join(outputs)})")
-        if len(pareto.directions) != len(pareto.objectives):
-            errors.add("optimise.pareto.directions",
-                       f"needs one direction per objective ({len(pareto.objectives)})")
-        for d in pareto.directions:
-            if d not in DIRECTIONS:
-                errors.add("optimise.pareto.directions", f"{d!r} must be one of {', '.join(DIRECTIONS)}")
-    optimise = OptimiseSection(
-        objective=t.get("objective", "str", "loading_rate", check=_output_check),
-        direction=t.get("direction", "str", "maximize", check=_one_of(DIRECTIONS)),
-        acquisition=t.get("acquisition", "str", "mean", check=_one_of(ACQUISITIONS)),
-        kappa=t.get("kappa", "float", 2.0, check=_ge(0)),
-        n_trials=t.get("n_trials", "int", 200, check=_ge(1)),
-        top_k=t.get("top_k", "int", 1, check=_ge(1)),
-        replicates=t.get("replicates", "int", 2, check=_ge(1)),
-        tolerance=t.get("tolerance", "float", 0.02, check=_between_open(0, 1)),
-        confidence=t.get("confidence", "float", 0.95, check=_between_open(0, 1)),
-        indifference=t.get("indifference", "float", 0.0, check=_ge(0)),
-        infill=t.get("infill", "int", 0, check=_ge(0)),
-        budget=t.get("budget", "int", 40, check=_ge(1)),
-        budget_core_s=t.get("budget_core_s", "float", 0.0, check=_ge(0)),
-        max_iterations=t.get("max_iterations", "int", 8, check=_ge(1)),
-        storage=t.get("storage", "str", "", check=_storage_problem),
-        constraints=constraints,
-        pareto=pareto,
-    )
-    t.finish()
-
-    # [execution]
-    t = root.sub("execution")
-    execution = ExecutionSection(
-        jobs=t.get("jobs", "int", 0, check=_ge(0)),
-        numba_threads=t.get("numba_threads", "int", 0, check=_ge(0)),
-        scheduler=t.get("scheduler", "str", "", check=_scheduler_problem),
-        retries=t.get("retries", "int", 1, check=_ge(0)),
-        cache_dir=t.get("cache_dir", "str", ""),
-    )
-    t.finish()
-
-    # [outputs]
-    t = root.sub("outputs")
-    outputs_s = OutputsSection(
-        dir=t.get("dir", "str", ""),
-        plots=t.get("plots", "bool", True),
-        report=t.get("report", "bool", True),
-    )
-    t.finish()
-
-    # [[fidelities]]
-    fidelities = _parse_fidelities(data, root, errors, dem, doe, "n" in (data.get("doe") or {}))
-    if fidelities:  # doe.n is the answering level's points (as with one fidelity)
-        doe = dataclasses.replace(doe, n=fidelities[-1].doe_n)
-    root.finish()
-
-    cfg = StudyConfig(study=study, design=design, dem=dem, doe=doe, surrogate=surrogate,
-                      optimise=optimise, execution=execution, outputs=outputs_s,
-                      fidelities=fidelities)
-    if not errors.items and design.continuous:
-        if cfg.optimise.budget < cfg.doe_runs:
-            errors.add("optimise.budget",
-                       f"must be ≥ the {cfg.doe_runs} runs of the design of experiments "
-                       f"(got {cfg.optimise.budget})")
-        if fidelities and 0 < cfg.optimise.budget_core_s < cfg.doe_cost:
-            errors.add("optimise.budget_core_s",
-                       f"must be ≥ the {cfg.doe_cost:g} core-seconds of the design of experiments "
-                       f"(got {cfg.optimise.budget_core_s:g})")
-        if not fidelities and cfg.optimise.budget_core_s:
-            errors.add("optimise.budget_core_s", "needs [[fidelities]] (their stated costs)")
-        if cfg.surrogate.options:
-            problem = _surrogate_options_problem(cfg.surrogate.options)
-            if problem:
-                errors.add("surrogate.options", problem)
-    if errors.items:
-        raise StudyConfigError(errors.items, source=source)
+    if not isinstance(data, dict):
+        raise StudyConfigError([f"(file): must be a table (got {type(data).__name__})"], source=source)
+    cfg, errors = validate_schema(StudyConfig, _strip_nones(data))
+    if cfg is None:
+        raise StudyConfigError(errors, source=source)
+    doe_n_given = "n" in (data.get("doe") or {})
+    errors = _cross_problems(cfg, doe_n_given)
+    if errors:
+        raise StudyConfigError(errors, source=source)
+    if cfg.fidelities:  # doe.n is the answering level's points (as with one fidelity)
+        cfg = dataclasses.replace(cfg, doe=dataclasses.replace(cfg.doe, n=cfg.fidelities[-1].doe_n))
     return cfg
 
 
-def _parse_fidelities(data: dict[str, Any], root: _Table, errors: _Errors, dem: DemSection,
-                      doe: DoeSection, doe_n_given: bool) -> list[FidelityLevel]:
+def _cross_problems(cfg: StudyConfig, doe_n_given: bool) -> list[str]:
+    """The rules across keys, each as ``path: message`` (every key's own type and range were
+    checked by the schema)."""
+    errors: list[str] = []
+    add = lambda path, msg: errors.append(f"{path}: {msg}")  # noqa: E731
+    design, dem, doe = cfg.design, cfg.dem, cfg.doe
+    continuous = design.continuous
+    for key in design.categorical:
+        if key in continuous:
+            add(f"design.categorical.{key}", "already a continuous input")
+    for key in design.fixed:
+        if key in continuous or key in design.categorical:
+            add(f"design.fixed.{key}", "is also a varied input")
+    for key in dem.overrides:
+        if key == "preset":
+            add("dem.overrides.preset", "set the preset with dem.preset, not in overrides "
+                f"(dem.preset is {dem.preset!r}; the manifest and the cache keys use it)")
+        elif key == "seed":
+            add("dem.overrides.seed", "run seeds are derived from study.seed (one per run, see runs.csv); "
+                "change study.seed instead")
+        elif key == "attempt":
+            add(f"dem.overrides.{key}", "is set per run by the study runner")
+        elif key in continuous or key in design.categorical or key in design.fixed:
+            add(f"dem.overrides.{key}", "is a design input (in [design]); the design value would always win - "
+                "remove it from overrides")
+    for key in doe.levels:
+        if key not in continuous:
+            add(f"doe.levels.{key}", f"not a continuous input (have: {', '.join(continuous) or 'none'})")
+    if doe.method == "grid" and not doe.levels:
+        add("doe.levels", "a grid needs levels for at least one continuous input")
+    if doe.method != "grid" and doe.levels:
+        add("doe.levels", f"only used with method = \"grid\" (method is {doe.method!r})")
+    outputs = cfg.surrogate.outputs
+    opt = cfg.optimise
+    if opt.objective not in outputs:
+        add("optimise.objective", f"must be one of the surrogate outputs ({', '.join(outputs)}) (got {opt.objective!r})")
+    for i, c in enumerate(opt.constraints):
+        if c.output not in outputs:
+            add(f"optimise.constraints[{i}].output",
+                f"must be one of the surrogate outputs ({', '.join(outputs)}) (got {c.output!r})")
+        if c.min is None and c.max is None:
+            add(f"optimise.constraints[{i}]", "needs min and/or max")
+        elif c.min is not None and c.max is not None and not c.min < c.max:
+            add(f"optimise.constraints[{i}]", f"empty range [{c.min:g}, {c.max:g}]")
+    pareto = opt.pareto
+    if pareto.enabled:
+        if len(pareto.objectives) < 2:
+            add("optimise.pareto.objectives", "needs at least two objectives")
+        for o in pareto.objectives:
+            if o not in outputs:
+                add("optimise.pareto.objectives", f"{o!r} is not a surrogate output ({', '.join(outputs)})")
+        if len(pareto.directions) != len(pareto.objectives):
+            add("optimise.pareto.directions", f"needs one direction per objective ({len(pareto.objectives)})")
+    errors += _fidelity_problems(cfg, doe_n_given)
+    if errors:
+        return errors
+    if opt.budget < cfg.doe_runs:
+        add("optimise.budget", f"must be ≥ the {cfg.doe_runs} runs of the design of experiments (got {opt.budget})")
+    if cfg.fidelities and 0 < opt.budget_core_s < cfg.doe_cost:
+        add("optimise.budget_core_s", f"must be ≥ the {cfg.doe_cost:g} core-seconds of the design of experiments "
+            f"(got {opt.budget_core_s:g})")
+    if not cfg.fidelities and opt.budget_core_s:
+        add("optimise.budget_core_s", "needs [[fidelities]] (their stated costs)")
+    if cfg.surrogate.options:
+        problem = _surrogate_options_problem(cfg.surrogate.options)
+        if problem:
+            add("surrogate.options", problem)
+    return errors
+
+
+def _fidelity_problems(cfg: StudyConfig, doe_n_given: bool) -> list[str]:
     """``[[fidelities]]``: the levels, cheapest first (see :class:`FidelityLevel`)."""
-    raw = data.get("fidelities")
-    root.allowed.append("fidelities")
-    if raw is None or raw == []:  # [] is how to_dict() writes one fidelity
+    levels, dem, doe = cfg.fidelities, cfg.dem, cfg.doe
+    if not levels:  # [] is how to_dict() writes one fidelity
         return []
-    if not isinstance(raw, list):
-        errors.add("fidelities", "must be an array of tables ([[fidelities]])")
-        return []
-    levels: list[FidelityLevel] = []
-    for i, entry in enumerate(raw):
-        ft = _Table(entry, f"fidelities[{i}]", errors)
-        level = FidelityLevel(preset=ft.get("preset", "str"),
-                              cost=ft.get("cost", "float", check=lambda v: None if v > 0 and math.isfinite(v)
-                                          else "must be a positive number of core-seconds per run"),
-                              doe_n=ft.get("doe_n", "int", check=_ge(1)))
-        ft.finish()
-        if None not in (level.preset, level.cost, level.doe_n):
-            levels.append(level)
-    if len(raw) < 2:
-        errors.add("fidelities", "needs at least two levels, cheapest first (one fidelity is "
-                   "dem.preset alone: remove [[fidelities]])")
-    if len(levels) != len(raw) or len(levels) < 2:
-        return []
+    errors: list[str] = []
+    add = lambda path, msg: errors.append(f"{path}: {msg}")  # noqa: E731
+    if len(levels) < 2:
+        add("fidelities", "needs at least two levels, cheapest first (one fidelity is dem.preset alone: "
+            "remove [[fidelities]])")
+        return errors
     presets = [f.preset for f in levels]
     if len(set(presets)) != len(presets):
-        errors.add("fidelities", f"presets must be distinct (got {presets})")
+        add("fidelities", f"presets must be distinct (got {presets})")
     if presets[-1] != dem.preset:
-        errors.add(f"fidelities[{len(levels) - 1}].preset",
-                   f"the last (most expensive) level must be dem.preset ({dem.preset!r}), the preset "
-                   f"the study answers for (got {presets[-1]!r})")
+        add(f"fidelities[{len(levels) - 1}].preset", f"the last (most expensive) level must be dem.preset "
+            f"({dem.preset!r}), the preset the study answers for (got {presets[-1]!r})")
     for i in range(1, len(levels)):
         if levels[i].doe_n > levels[i - 1].doe_n:
-            errors.add(f"fidelities[{i}].doe_n", f"must be ≤ the {levels[i - 1].doe_n} points of the "
-                       f"level below (each level's points are a subset of the one below; got {levels[i].doe_n})")
+            add(f"fidelities[{i}].doe_n", f"must be ≤ the {levels[i - 1].doe_n} points of the level below (each "
+                f"level's points are a subset of the one below; got {levels[i].doe_n})")
     if doe.method == "grid":
-        errors.add("doe.method", "a grid cannot be nested across fidelities; use lhs or sobol with [[fidelities]]")
+        add("doe.method", "a grid cannot be nested across fidelities; use lhs or sobol with [[fidelities]]")
     if doe_n_given and doe.n != levels[-1].doe_n:
-        errors.add("doe.n", f"with [[fidelities]] each level sets its points (fidelities[i].doe_n); "
-                   f"doe.n, if given, must be the last level's {levels[-1].doe_n} (got {doe.n})")
+        add("doe.n", f"with [[fidelities]] each level sets its points (fidelities[i].doe_n); doe.n, if given, must "
+            f"be the last level's {levels[-1].doe_n} (got {doe.n})")
     if levels[0].doe_n < 2:
-        errors.add("fidelities[0].doe_n", f"must be ≥ 2 (got {levels[0].doe_n})")
-    return levels
-
-
-def _evaluator_problem(spec: str) -> str | None:
-    return spec_problem(spec)
+        add("fidelities[0].doe_n", f"must be ≥ 2 (got {levels[0].doe_n})")
+    return errors
 
 
 _SCHEDULER = re.compile(r"^((tcp|tls|ucx|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):[0-9]{1,5}$"

@@ -45,7 +45,7 @@ from typing import Any
 
 import pandas as pd
 
-from optimise.confirm import ConfirmationLoop, LoopSettings, Request
+from optimise.confirm import ConfirmationLoop, Request
 from optimise.infill import choose_infill
 from optimise.search import Bound, Candidate, group_label, pareto_front, recommend
 from optimise.storage import open_storage
@@ -326,12 +326,7 @@ class StudyRunner:
             # 2. cost-aware infill (optimise.infill rounds)
             self._infill(failed_groups)
             # 3. fit, search, confirm, refit ...
-            settings = LoopSettings(tolerance=cfg.optimise.tolerance,
-                                    confidence=cfg.optimise.confidence,
-                                    replicates=cfg.optimise.replicates, top_k=cfg.optimise.top_k,
-                                    max_iterations=cfg.optimise.max_iterations,
-                                    budget=cfg.optimise.budget,
-                                    indifference=cfg.optimise.indifference)
+            settings = cfg.optimise  # [optimise] extends LoopSettings
             loop = ConfirmationLoop(cfg.design.groups, cfg.design.continuous, cfg.optimise.objective,
                                     settings, fit=self._fit,
                                     recommend=lambda m, g, it: self._recommend(m, g, it, storage),

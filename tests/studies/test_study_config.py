@@ -61,7 +61,7 @@ def test_minimal_is_valid_and_resolved() -> None:
     ({"design.categorical.loading_mode": []}, "design.categorical.loading_mode: empty list of values"),
     ({"optimise.acquisition": "pi"}, "optimise.acquisition: must be one of mean, ei, ucb (got 'pi')"),
     ({"optimise.objective": "speed"}, "optimise.objective: must be one of the surrogate outputs"),
-    ({"optimise.tolerance": 0.0}, "optimise.tolerance: must lie strictly between 0 and 1 (got 0.0)"),
+    ({"optimise.tolerance": 0.0}, "optimise.tolerance: must lie in (0, 1) (got 0.0)"),
     ({"dem.evaluator": "analytic:nope"}, "dem.evaluator: unknown analytic evaluator 'nope'"),
     ({"dem.evaluator": "liggghts"}, "dem.evaluator: must be \"dem:shearer\""),
     ({"doe.method": "grid"}, "doe.levels: a grid needs levels"),

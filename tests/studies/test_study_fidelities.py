@@ -177,7 +177,7 @@ def test_a_valid_two_fidelity_config_resolves_the_levels() -> None:
     ({"fidelities": [{"preset": "high", "cost": 1.0, "doe_n": 3}]}, "fidelities: needs at least two levels"),
     ({"fidelities__1__preset": "mid"}, "fidelities[1].preset: the last (most expensive) level must be dem.preset ('high')"),
     ({"fidelities__1__doe_n": 9}, "fidelities[1].doe_n: must be ≤ the 8 points of the level below"),
-    ({"fidelities__0__cost": 0.0}, "fidelities[0].cost: must be a positive number of core-seconds per run"),
+    ({"fidelities__0__cost": 0.0}, "fidelities[0].cost: must be > 0 (got 0.0)"),
     ({"fidelities__0__preset": "high"}, "fidelities: presets must be distinct"),
     ({"doe": {"method": "grid", "levels": {"barrel_ratio": 4}}}, "doe.method: a grid cannot be nested"),
     ({"doe": {"n": 5}}, "doe.n: with [[fidelities]] each level sets its points"),
