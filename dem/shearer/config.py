@@ -31,7 +31,7 @@ from typing import Any, Literal
 from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr
 from pydantic.dataclasses import dataclass
 
-from ..schema import CONFIG, field_table
+from ..schema import CONFIG
 from ..schema import validate as _validate_schema
 
 __all__ = [
@@ -51,6 +51,7 @@ __all__ = [
     "CoalConfig",
     "BondsConfig",
     "RunConfig",
+    "CowlConfig",
     "ShearerConfig",
     "resolve",
     "parse_set",
@@ -166,6 +167,20 @@ class RangingArmConfig:
     height: StrictFloat = Field(0.30, gt=0.0, description="along z, centred on the drum axis, m")
     clearance: StrictFloat = Field(0.010, gt=0.0, description="between the arm (y = −clearance) and the drum face end (y = 0), m")
     hauls: StrictBool = Field(True, description="the arm carries the drum: it moves with the haulage (no rotation)")
+
+
+@dataclass(frozen=True, config=CONFIG)
+class CowlConfig:
+    """Cowl: a curved steel plate behind the drum (the side away from the uncut coal), carried
+    by the ranging arm, as most shearers have; off by default (the source study's model names
+    none). It wraps the back of the drum over the drum width (y from 0 to B) from its lower edge,
+    ``floor_gap`` above the floor, up to ``top_angle`` above the horizontal through the axis."""
+
+    enabled: StrictBool = Field(False, description="build the cowl")
+    clearance: StrictFloat = Field(0.030, gt=0.0, description="radial gap between the pick-tip circle and the cowl's inner face, m")
+    thickness: StrictFloat = Field(0.020, gt=0.0, description="plate thickness, m")
+    top_angle: StrictFloat = Field(45.0, ge=-60.0, le=90.0, description="upper edge, deg above the horizontal through the drum axis at its back")
+    floor_gap: StrictFloat = Field(0.020, gt=0.0, description="lower edge above the floor, m")
 
 
 @dataclass(frozen=True, config=CONFIG)
@@ -288,6 +303,7 @@ class ShearerConfig:
     coal: CoalConfig = field(default_factory=CoalConfig)
     bonds: BondsConfig = field(default_factory=BondsConfig)
     run: RunConfig = field(default_factory=RunConfig)
+    cowl: CowlConfig = field(default_factory=CowlConfig)
 
     # ---------------------------------------------------------------- layout (m)
     @property
@@ -329,15 +345,20 @@ class ShearerConfig:
 
     # ---------------------------------------------------------------- (de)serialisation
     def to_dict(self) -> dict[str, Any]:
-        """Nested plain dict (JSON-serialisable)."""
-        return dataclasses.asdict(self)
+        """Nested plain dict (JSON-serialisable). A part added after 0.5.0 (the cowl) is left
+        out while it is not enabled, so that runs cached before it keep their keys."""
+        d = dataclasses.asdict(self)
+        for name in _NEWER_PARTS:
+            if not getattr(self, name).enabled:
+                d.pop(name)
+        return d
 
     def to_json(self, **kw: Any) -> str:
         return json.dumps(self.to_dict(), **kw)
 
     def flat(self) -> dict[str, Any]:
         """``{dotted key: value}`` of every value."""
-        return _flatten(self.to_dict())
+        return _flatten(dataclasses.asdict(self))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ShearerConfig":
@@ -365,6 +386,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "conveyor": dict(gap=0.05, width=0.20, pan_height=0.03, pan_thickness=0.008, sidewall_height=0.08,
                          far_sidewall_height=0.15, sidewall_thickness=0.008),
         "ranging_arm": dict(length=0.35, thickness=0.06, height=0.08, clearance=0.005),
+        "cowl": dict(clearance=0.010, thickness=0.008, floor_gap=0.008),
         "floor": dict(margin=0.10),
         "mesh": dict(segments_per_turn=48, vane_radial_divisions=1, barrel_segments=24,
                      end_plate_segments=32, floor_tile=0.10),
@@ -387,6 +409,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "conveyor": dict(gap=0.05, width=0.35, pan_height=0.05, pan_thickness=0.010, sidewall_height=0.125,
                          far_sidewall_height=0.225, sidewall_thickness=0.010),
         "ranging_arm": dict(length=0.60, thickness=0.10, height=0.15, clearance=0.005),
+        "cowl": dict(clearance=0.015, thickness=0.010, floor_gap=0.010),
         "floor": dict(margin=0.15),
         "mesh": dict(segments_per_turn=72, vane_radial_divisions=2, barrel_segments=36,
                      end_plate_segments=48, floor_tile=0.15),
@@ -413,6 +436,9 @@ PRESET_SCOPE: dict[str, str] = {
 
 
 # --------------------------------------------------------------------------- rules
+
+# parts added after 0.5.0, left out of to_dict() (and so of the run cache keys) while not enabled
+_NEWER_PARTS = ("cowl",)
 
 # keys of earlier versions: what replaced them (an old config gets this, not "unknown key")
 _RENAMED = {"drum.start_embedment": "drum.start_engagement (a fraction of the cutting radius: 1 = fully "
@@ -505,7 +531,7 @@ def _apply(base: ShearerConfig, flat: Mapping[str, Any]) -> ShearerConfig:
     if unknown:
         raise ConfigError(
             f"unknown shearer config key(s) {', '.join(unknown)}; allowed keys: {', '.join(sorted(leaf))}")
-    data = base.to_dict()
+    data = dataclasses.asdict(base)
     for k, v in flat.items():
         *sections, name = k.split(".")
         node = data
@@ -676,6 +702,16 @@ def _geometry_errors(cfg: ShearerConfig) -> list[str]:
     if arm_y_far < -(c.gap + c.width - c.sidewall_thickness) and arm_lo < c.far_sidewall_height:
         err.append(f"ranging_arm.thickness = {a.thickness:g} m reaches the conveyor's far sidewall (the arm bottom "
                    f"z = {arm_lo:.4g} m is below conveyor.far_sidewall_height = {c.far_sidewall_height:g} m)")
+    # cowl: its plate must span an angle between its lower edge (by the floor) and its top
+    if cfg.cowl.enabled:
+        from .geometry import cowl_edges
+
+        lo, hi = cowl_edges(cfg)
+        if hi - lo < math.radians(10.0):
+            err.append(f"cowl.top_angle = {cfg.cowl.top_angle:g} deg leaves the cowl less than 10 deg of plate above "
+                       f"its lower edge ({math.degrees(lo) + 90.0:.3g} deg from the horizontal at the back, where it "
+                       f"clears the floor by cowl.floor_gap = {cfg.cowl.floor_gap:g} m): raise cowl.top_angle or "
+                       f"lower cowl.floor_gap")
     # zones and metrics
     m = cfg.metrics
     if not m.steady_window_start < m.steady_window_end <= cfg.run.duration:

@@ -27,6 +27,7 @@ from .geometry import (
     angular_velocity,
     coal_wall_mesh,
     conveyor_mesh,
+    cowl_mesh,
     drum_mesh,
     floor_mesh,
     haulage_velocity,
@@ -125,11 +126,12 @@ def build_scene(config: ShearerConfig) -> Scene:
     drum_motion = PartMotion(center, haul, _t3(angular_velocity(cfg)))
     arm_motion = PartMotion(center, haul if cfg.ranging_arm.hauls else (0.0, 0.0, 0.0))
     parts: dict[str, Part] = {"drum": Part("drum", drum.vertices, drum.triangles, drum_motion)}
-    for name, (v, t), motion in (
-        ("ranging_arm", ranging_arm_mesh(cfg), arm_motion),
-        ("conveyor", conveyor_mesh(cfg), PartMotion()),
-        ("floor", floor_mesh(cfg), PartMotion()),
-    ):
+    statics = [("ranging_arm", ranging_arm_mesh(cfg), arm_motion),
+               ("conveyor", conveyor_mesh(cfg), PartMotion()),
+               ("floor", floor_mesh(cfg), PartMotion())]
+    if cfg.cowl.enabled:  # carried by the ranging arm
+        statics.insert(1, ("cowl", cowl_mesh(cfg), arm_motion))
+    for name, (v, t), motion in statics:
         topo = MeshTopology(v, t, name=name)  # validated, welded
         parts[name] = Part(name, topo.vertices, topo.triangles, motion)
     v, t = coal_wall_mesh(cfg)
@@ -160,7 +162,7 @@ def _regions(cfg: ShearerConfig) -> dict[str, dict[str, Any]]:
 # --------------------------------------------------------------------------- output
 
 _COLOURS = {"drum": (0.80, 0.33, 0.10), "ranging_arm": (0.35, 0.45, 0.60), "conveyor": (0.30, 0.55, 0.30),
-            "floor": (0.70, 0.70, 0.70), "coal_wall": (0.10, 0.10, 0.10)}
+            "floor": (0.70, 0.70, 0.70), "coal_wall": (0.10, 0.10, 0.10), "cowl": (0.55, 0.40, 0.60)}
 
 # view name -> (horizontal axis, vertical axis, viewing direction, axis labels)
 _VIEWS = {
@@ -242,10 +244,10 @@ def render_scene(scene: Scene, path: str | os.PathLike) -> Path:
                 arrowprops=dict(arrowstyle="-|>", color="k", lw=1.2))
     ax.annotate("haulage", xy=(xc + 0.6 * R, zc + 1.08 * R), xytext=(xc - 0.5 * R, zc + 1.08 * R),
                 arrowprops=dict(arrowstyle="-|>", color="k"), va="center", fontsize=8)
-    names = ("drum", "ranging_arm", "conveyor", "floor")
+    names = [n for n in ("drum", "ranging_arm", "cowl", "conveyor", "floor") if n in scene.parts]
     handles = [Rectangle((0, 0), 1, 1, color=_COLOURS[n]) for n in names]
     handles.append(Rectangle((0, 0), 1, 1, fill=False, ls="--"))
-    axes[0].legend(handles, ["drum", "ranging arm", "conveyor", "floor", "coal wall (bounds)"],
+    axes[0].legend(handles, [n.replace("_", " ") for n in names] + ["coal wall (bounds)"],
                    loc="upper right", fontsize=8)
     w = np.array(drum.motion.angular_velocity)
     fig.suptitle(

@@ -19,6 +19,8 @@ from dem.geometry.mesh import MeshTopology
 from dem.io.stl import read_stl
 from dem.shearer.config import PRESETS, ConfigError, ShearerConfig, allowed_keys, parse_set, resolve
 from dem.shearer.geometry import (
+    cowl_edges,
+    cowl_mesh,
     angular_velocity,
     drum_mesh,
     hand_sign,
@@ -506,3 +508,42 @@ def test_a_whole_seed_is_accepted_in_any_numeric_form():
 
     for seed in (0, 7, 7.0, "7", np.int64(7)):
         assert scenario_config({"preset": "smoke", "seed": seed})[1] == (0 if seed == 0 else 7)
+
+
+# --------------------------------------------------------------------------- cowl
+
+
+def test_the_cowl_wraps_the_back_of_the_drum_clear_of_the_picks_and_the_floor():
+    """A closed plate on the cylinder ``clearance`` outside the pick circle, behind the axis,
+    over the drum width, from ``floor_gap`` above the floor to ``top_angle`` above the axis."""
+    cfg = resolve("paper", {"cowl.enabled": True})
+    c, (xc, _, zc) = cfg.cowl, cfg.drum_center
+    v, t = cowl_mesh(cfg)
+    topo = MeshTopology(v, t)
+    assert topo.is_closed
+    r_in, r_out = cfg.cutting_radius + c.clearance, cfg.cutting_radius + c.clearance + c.thickness
+    r = np.hypot(v[:, 0] - xc, v[:, 2] - zc)
+    assert np.allclose(np.sort(np.unique(np.round(r, 12))), [r_in, r_out])
+    lo, hi = cowl_edges(cfg)
+    n = (t.shape[0] - 4) // 8  # angular segments: 4 faces of 2 triangles each, and 2 end caps of 2
+    # the volume of the polygonal annular sector (outward normals: positive)
+    assert topo.signed_volume() == pytest.approx(0.5 * n * (r_out ** 2 - r_in ** 2) * math.sin((hi - lo) / n)
+                                                 * cfg.drum.width, rel=1e-9)
+    assert v[:, 2].min() == pytest.approx(c.floor_gap)  # the outer lower corner, just clear of the floor
+    assert v[:, 2].max() == pytest.approx(zc + r_out * math.sin(math.radians(c.top_angle)))
+    assert v[:, 0].max() < xc  # all behind the axis: nothing in the uncut coal
+    assert (v[:, 1].min(), v[:, 1].max()) == (0.0, cfg.drum.width)
+
+
+def test_the_cowl_is_a_part_only_when_enabled_and_leaves_earlier_run_keys_alone():
+    plain = resolve("smoke", loading_mode="pushing")
+    cowl = plain.replace({"cowl.enabled": True})
+    assert "cowl" not in build_scene(plain).parts
+    part = build_scene(cowl).parts["cowl"]
+    assert part.motion == build_scene(cowl).parts["ranging_arm"].motion  # carried by the arm
+    # a disabled cowl is not in the config's dict (the run cache key): runs cached before it stay valid
+    assert "cowl" not in plain.to_dict() and cowl.to_dict()["cowl"]["enabled"] is True
+    assert ShearerConfig.from_dict(cowl.to_dict()) == cowl
+    assert ShearerConfig.from_dict(plain.to_dict()) == plain
+    with pytest.raises(ConfigError, match="cowl.top_angle"):
+        resolve("paper", {"cowl.enabled": True, "cowl.top_angle": -60.0, "cowl.floor_gap": 0.5})
