@@ -282,6 +282,8 @@ class RunConfig:
     sample_interval: StrictFloat = Field(0.05, gt=0.0, description="timeseries sampling, s")
     activation_margin: StrictFloat = Field(2.0, ge=0.0, description="wall particles wake within the cutting radius + this × diameter")
     packing_friction: StrictFloat = Field(0.3, ge=0.0, le=2.0, description="sliding friction while the wall packing settles")
+    crush_limit: StrictFloat = Field(0.01, gt=0.0, le=0.2, description=(
+        "the run stops once more than this fraction of its particles (at least 20) was taken out as crushed fines"))
 
 
 @dataclass(frozen=True, config=CONFIG)
@@ -343,14 +345,30 @@ class ShearerConfig:
         w = self.coal_wall
         return (x0, 0.0, 0.0), (x0 + w.length, w.depth, w.height)
 
+    @property
+    def cowl_edges(self) -> tuple[float, float]:
+        """(ψ_lo, ψ_hi), rad, of the cowl's lower and upper edges (ψ = 0 the top, −π/2 the back):
+        the lower edge is the lowest angle at which the plate's outer face stays ``cowl.floor_gap``
+        above the floor (the bottom, −π, if it clears the floor all round), the upper edge
+        ``cowl.top_angle`` above the horizontal through the axis."""
+        c = self.cowl
+        r_out = self.cutting_radius + c.clearance + c.thickness
+        lo = -math.acos(max(-1.0, min(1.0, (c.floor_gap - self.drum_center[2]) / r_out)))
+        return lo, math.radians(c.top_angle) - 0.5 * math.pi
+
     # ---------------------------------------------------------------- (de)serialisation
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (JSON-serialisable). A part added after 0.5.0 (the cowl) is left
-        out while it is not enabled, so that runs cached before it keep their keys."""
+        out while it is not enabled, and a key added after 0.5.0 while it is at its default, so
+        that runs cached before them keep their keys."""
         d = dataclasses.asdict(self)
         for name in _NEWER_PARTS:
             if not getattr(self, name).enabled:
                 d.pop(name)
+        for key, default in _NEWER_KEYS.items():
+            section, name = key.split(".")
+            if d[section][name] == default:
+                d[section].pop(name)
         return d
 
     def to_json(self, **kw: Any) -> str:
@@ -439,6 +457,8 @@ PRESET_SCOPE: dict[str, str] = {
 
 # parts added after 0.5.0, left out of to_dict() (and so of the run cache keys) while not enabled
 _NEWER_PARTS = ("cowl",)
+# keys added after 0.5.0, left out of to_dict() at their default
+_NEWER_KEYS: dict[str, Any] = {"run.crush_limit": 0.01}
 
 # keys of earlier versions: what replaced them (an old config gets this, not "unknown key")
 _RENAMED = {"drum.start_embedment": "drum.start_engagement (a fraction of the cutting radius: 1 = fully "
@@ -704,9 +724,7 @@ def _geometry_errors(cfg: ShearerConfig) -> list[str]:
                    f"z = {arm_lo:.4g} m is below conveyor.far_sidewall_height = {c.far_sidewall_height:g} m)")
     # cowl: its plate must span an angle between its lower edge (by the floor) and its top
     if cfg.cowl.enabled:
-        from .geometry import cowl_edges
-
-        lo, hi = cowl_edges(cfg)
+        lo, hi = cfg.cowl_edges
         if hi - lo < math.radians(10.0):
             err.append(f"cowl.top_angle = {cfg.cowl.top_angle:g} deg leaves the cowl less than 10 deg of plate above "
                        f"its lower edge ({math.degrees(lo) + 90.0:.3g} deg from the horizontal at the back, where it "

@@ -301,25 +301,13 @@ def ranging_arm_mesh(cfg: ShearerConfig) -> tuple[np.ndarray, np.ndarray]:
                     (xc + 0.5 * a.height, -a.clearance, zc + 0.5 * a.height))
 
 
-def cowl_edges(cfg: ShearerConfig) -> tuple[float, float]:
-    """(ψ_lo, ψ_hi), rad, of the cowl's lower and upper edges (ψ = 0 the top, −π/2 the back):
-    the lower edge is the lowest angle at which the plate's outer face stays ``cowl.floor_gap``
-    above the floor (the bottom, −π, if it clears the floor all round), the upper edge
-    ``cowl.top_angle`` above the horizontal through the axis."""
-    c = cfg.cowl
-    zc = cfg.drum_center[2]
-    r_out = cfg.cutting_radius + c.clearance + c.thickness
-    lo = -math.acos(max(-1.0, min(1.0, (c.floor_gap - zc) / r_out)))
-    return lo, math.radians(c.top_angle) - 0.5 * math.pi
-
-
 def cowl_mesh(cfg: ShearerConfig) -> tuple[np.ndarray, np.ndarray]:
     """The cowl (``cfg.cowl``): a plate of thickness ``cowl.thickness`` on the cylinder
     ``cowl.clearance`` outside the pick-tip circle, behind the drum between the edges of
-    :func:`cowl_edges`, over the drum width (y from 0 to B); closed, normals outward (m)."""
+    :attr:`ShearerConfig.cowl_edges`, over the drum width (y from 0 to B); closed, normals outward (m)."""
     c = cfg.cowl
     xc, _, zc = cfg.drum_center
-    lo, hi = cowl_edges(cfg)
+    lo, hi = cfg.cowl_edges
     n = max(4, math.ceil((hi - lo) / (2.0 * math.pi / cfg.mesh.barrel_segments)))
     psi = np.linspace(lo, hi, n + 1)
     r_in = cfg.cutting_radius + c.clearance

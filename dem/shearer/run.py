@@ -255,8 +255,8 @@ class _Crusher:
     :meth:`dem.Simulation.overlap_diagnosis`). A particle that leaves the domain (10 m beyond
     the scene) at a finite speed below the speed limit has been thrown off the scene: it is
     parked the same way and gets the fate *other* (``escaped``). Any other instability, or more
-    than ``limit`` particles taken out (1 % of the wall's particles, at least 20), still stops
-    the run. A lump is taken out whole when any of its members is.
+    than ``limit`` particles taken out (``run.crush_limit`` of the scene's particles, 1 % by default,
+    at least 20), still stops the run. A lump is taken out whole when any of its members is.
     """
 
     def __init__(self, sim, cfg: ShearerConfig, limit: int, pitch: float | None = None) -> None:
@@ -471,7 +471,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     t_run0 = time.perf_counter()
     startup_s = None
     error = None
-    crusher = _Crusher(sim, cfg, limit=max(20, sim.n_particles // 100), pitch=pitch)
+    crusher = _Crusher(sim, cfg, limit=max(20, math.floor(cfg.run.crush_limit * sim.n_particles + 1e-9)), pitch=pitch)
     fates = _Fates(cfg, sim.n_particles, build_info["n_wall"], reach_margin=2.0 * r_max)
     chain = _Chain(sim, cfg, zones, pitch)
     try:

@@ -19,7 +19,6 @@ from dem.geometry.mesh import MeshTopology
 from dem.io.stl import read_stl
 from dem.shearer.config import PRESETS, ConfigError, ShearerConfig, allowed_keys, parse_set, resolve
 from dem.shearer.geometry import (
-    cowl_edges,
     cowl_mesh,
     angular_velocity,
     drum_mesh,
@@ -524,7 +523,7 @@ def test_the_cowl_wraps_the_back_of_the_drum_clear_of_the_picks_and_the_floor():
     r_in, r_out = cfg.cutting_radius + c.clearance, cfg.cutting_radius + c.clearance + c.thickness
     r = np.hypot(v[:, 0] - xc, v[:, 2] - zc)
     assert np.allclose(np.sort(np.unique(np.round(r, 12))), [r_in, r_out])
-    lo, hi = cowl_edges(cfg)
+    lo, hi = cfg.cowl_edges
     n = (t.shape[0] - 4) // 8  # angular segments: 4 faces of 2 triangles each, and 2 end caps of 2
     # the volume of the polygonal annular sector (outward normals: positive)
     assert topo.signed_volume() == pytest.approx(0.5 * n * (r_out ** 2 - r_in ** 2) * math.sin((hi - lo) / n)
