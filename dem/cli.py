@@ -130,18 +130,11 @@ def _run(args: argparse.Namespace) -> int:
 
 def _keys(args: argparse.Namespace) -> int:
     """Every shearer config key with its preset value, allowed range and meaning (from the schema)."""
-    from .schema import field_table
+    from .schema import field_table, key_lines
     from .shearer.config import ShearerConfig, resolve
 
-    values = resolve(args.preset).flat()
     rows = [r for r in field_table(ShearerConfig) if r["key"] != "preset"]
-    if args.grep:
-        rows = [r for r in rows if args.grep in r["key"] or args.grep in r["doc"]]
-    width = max((len(r["key"]) for r in rows), default=0)
-    print(f"{'key':<{width}}  {'value':<16} {'type':<6} {'allowed':<24} meaning")
-    for r in rows:
-        value = values[r["key"]]
-        print(f"{r['key']:<{width}}  {value!r:<16} {r['type']:<6} {r['range'] or '-':<24} {r['doc']}")
+    print("\n".join(key_lines(rows, resolve(args.preset).flat(), args.grep)))
     return 0
 
 

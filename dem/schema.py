@@ -24,7 +24,7 @@ from typing import Any
 
 from pydantic import ConfigDict, TypeAdapter, ValidationError
 
-__all__ = ["CONFIG", "validate", "problems", "range_text", "field_table"]
+__all__ = ["CONFIG", "validate", "problems", "range_text", "field_table", "key_lines"]
 
 #: pydantic settings of every config dataclass: unknown keys are errors, numbers are finite.
 CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -94,17 +94,35 @@ def range_text(info: Any) -> str:
 
 def field_table(schema: type, prefix: str = "") -> list[dict[str, Any]]:
     """Every leaf field of ``schema`` (nested dataclasses flattened to dotted keys): key, type,
-    default, allowed range and doc, as written once in the schema."""
+    default (None when ``required``), allowed range and doc, as written once in the schema."""
     rows: list[dict[str, Any]] = []
     for name, info in _fields(schema).items():
         tp = _leaf(info.annotation)
         if _fields(tp):
             rows += field_table(tp, f"{prefix}{name}.")
             continue
-        default = info.get_default(call_default_factory=True)
+        required = info.is_required()
+        default = None if required else info.get_default(call_default_factory=True)
         rows.append({"key": f"{prefix}{name}", "type": _type_name(info.annotation), "default": default,
+                     "required": required,
                      "range": _choices(info.annotation) or range_text(info), "doc": info.description or ""})
     return rows
+
+
+def key_lines(rows: list[dict[str, Any]], values: Mapping[str, Any] | None = None, grep: str = "") -> list[str]:
+    """``rows`` of :func:`field_table` as aligned text lines (key, value, type, allowed range,
+    meaning); ``values`` (by key) replace the defaults; ``grep`` keeps the rows whose key or
+    meaning contains it."""
+    rows = [r for r in rows if grep in r["key"] or grep in r["doc"]]
+    width = max((len(r["key"]) for r in rows), default=3)
+    label = "value" if values is not None else "default"
+    out = [f"{'key':<{width}}  {label:<16} {'type':<6} {'allowed':<24} meaning"]
+    for r in rows:
+        value = repr(values[r["key"]] if values is not None else r["default"])
+        if values is None and r["required"]:
+            value = "(required)"
+        out.append(f"{r['key']:<{width}}  {value:<16} {r['type']:<6} {r['range'] or '-':<24} {r['doc']}")
+    return out
 
 
 # --------------------------------------------------------------------------- internals

@@ -52,6 +52,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print state.json")
     p.set_defaults(func=_status)
 
+    p = sub.add_parser("keys", help="list every key of a study file: its default, allowed range and meaning")
+    p.add_argument("grep", nargs="?", default="", help="only keys or descriptions containing this text")
+    p.set_defaults(func=_keys)
+
     p = sub.add_parser("validate", help="check a study file without running it")
     p.add_argument("study", metavar="STUDY.toml")
     p.set_defaults(func=_validate)
@@ -190,4 +194,13 @@ def _validate(args: argparse.Namespace) -> int:
         budget = f", budget {cfg.optimise.budget_core_s:g} core-s" if cfg.optimise.budget_core_s else ""
         print(f"fidelities: {levels} per group; design of experiments {cfg.doe_cost:g} stated core-s"
               f"{budget}; confirmations at {cfg.dem.preset}")
+    return 0
+
+
+def _keys(args) -> int:
+    """Every study-file key (dotted: ``optimise.budget``) from the schema of studies.config."""
+    from dem.schema import field_table, key_lines
+    from studies.config import StudyConfig
+
+    print("\n".join(key_lines(field_table(StudyConfig), grep=args.grep)))
     return 0

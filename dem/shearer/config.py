@@ -177,7 +177,7 @@ class CowlConfig:
     ``floor_gap`` above the floor, up to ``top_angle`` above the horizontal through the axis."""
 
     enabled: StrictBool = Field(False, description="build the cowl")
-    clearance: StrictFloat = Field(0.030, gt=0.0, description="radial gap between the pick-tip circle and the cowl's inner face, m")
+    clearance: StrictFloat = Field(0.050, gt=0.0, description="radial gap between the pick-tip circle and the cowl's inner face, m (about 1.5 lump diameters)")
     thickness: StrictFloat = Field(0.020, gt=0.0, description="plate thickness, m")
     top_angle: StrictFloat = Field(45.0, ge=-60.0, le=90.0, description="upper edge, deg above the horizontal through the drum axis at its back")
     floor_gap: StrictFloat = Field(0.020, gt=0.0, description="lower edge above the floor, m")
@@ -404,7 +404,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "conveyor": dict(gap=0.05, width=0.20, pan_height=0.03, pan_thickness=0.008, sidewall_height=0.08,
                          far_sidewall_height=0.15, sidewall_thickness=0.008),
         "ranging_arm": dict(length=0.35, thickness=0.06, height=0.08, clearance=0.005),
-        "cowl": dict(clearance=0.010, thickness=0.008, floor_gap=0.008),
+        "cowl": dict(clearance=0.020, thickness=0.008, floor_gap=0.008),
         "floor": dict(margin=0.10),
         "mesh": dict(segments_per_turn=48, vane_radial_divisions=1, barrel_segments=24,
                      end_plate_segments=32, floor_tile=0.10),
@@ -427,7 +427,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "conveyor": dict(gap=0.05, width=0.35, pan_height=0.05, pan_thickness=0.010, sidewall_height=0.125,
                          far_sidewall_height=0.225, sidewall_thickness=0.010),
         "ranging_arm": dict(length=0.60, thickness=0.10, height=0.15, clearance=0.005),
-        "cowl": dict(clearance=0.015, thickness=0.010, floor_gap=0.010),
+        "cowl": dict(clearance=0.030, thickness=0.010, floor_gap=0.010),
         "floor": dict(margin=0.15),
         "mesh": dict(segments_per_turn=72, vane_radial_divisions=2, barrel_segments=36,
                      end_plate_segments=48, floor_tile=0.15),

@@ -54,8 +54,8 @@ def test_a_valid_config_is_built_and_an_integer_is_a_number() -> None:
 
 def test_field_table_is_the_schema() -> None:
     rows = {r["key"]: r for r in field_table(_Root)}
-    assert rows["item.weight"] == {"key": "item.weight", "type": "float", "default": 1.0, "range": "(0, 10]",
-                                   "doc": "kg"}
+    assert rows["item.weight"] == {"key": "item.weight", "type": "float", "default": 1.0, "required": False,
+                                   "range": "(0, 10]", "doc": "kg"}
     assert rows["count"]["range"] == "≥ 1"
 
 
@@ -82,10 +82,14 @@ def test_the_study_optimise_table_extends_the_loop_settings() -> None:
         LoopSettings(tolerance=1.5)
 
 
-def test_dem_keys_command_lists_values_ranges_and_docs(capsys: pytest.CaptureFixture) -> None:
+def test_keys_commands_list_values_ranges_and_docs(capsys: pytest.CaptureFixture) -> None:
     from studies.cli import main
 
     assert main(["dem", "keys", "--preset", "smoke", "barrel_ratio"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[1].split()[:4] == ["drum.barrel_ratio", "0.5", "float", "(0,"]
     assert "Dg/Dy" in out[1] and len(out) == 2
+    assert main(["study", "keys", "study."]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[:2] for line in out[1:4]] == [["study.name", "(required)"], ["study.seed", "0"],
+                                                       ["study.description", "''"]]

@@ -534,7 +534,7 @@ def test_the_cowl_wraps_the_back_of_the_drum_clear_of_the_picks_and_the_floor():
     assert (v[:, 1].min(), v[:, 1].max()) == (0.0, cfg.drum.width)
 
 
-def test_the_cowl_is_a_part_only_when_enabled_and_leaves_earlier_run_keys_alone():
+def test_the_cowl_is_a_part_only_when_enabled_and_newer_keys_leave_earlier_run_keys_alone():
     plain = resolve("smoke", loading_mode="pushing")
     cowl = plain.replace({"cowl.enabled": True})
     assert "cowl" not in build_scene(plain).parts
@@ -544,5 +544,8 @@ def test_the_cowl_is_a_part_only_when_enabled_and_leaves_earlier_run_keys_alone(
     assert "cowl" not in plain.to_dict() and cowl.to_dict()["cowl"]["enabled"] is True
     assert ShearerConfig.from_dict(cowl.to_dict()) == cowl
     assert ShearerConfig.from_dict(plain.to_dict()) == plain
+    # so is a key added after 0.5.0 at its default
+    assert "crush_limit" not in plain.to_dict()["run"]
+    assert plain.replace({"run.crush_limit": 0.05}).to_dict()["run"]["crush_limit"] == 0.05
     with pytest.raises(ConfigError, match="cowl.top_angle"):
         resolve("paper", {"cowl.enabled": True, "cowl.top_angle": -60.0, "cowl.floor_gap": 0.5})
