@@ -86,16 +86,16 @@ def _check(problem: typing.Callable[[Any], str | None]) -> AfterValidator:
 
 def _bounds_problem(b: list[float]) -> str | None:
     if len(b) != 2:
-        return f"must be [lower, upper] (got {len(b)} numbers)"
+        return "must be [lower, upper]"
     if not b[0] < b[1]:
-        return f"empty range [{b[0]:g}, {b[1]:g}] (lower bound must be < upper)"
+        return "empty range: the lower bound must be < the upper"
     return None
 
 
 def _values_problem(v: list[str]) -> str | None:
     if not v:
         return "empty list of values"
-    return None if len(set(v)) == len(v) else f"values must be distinct (got {v})"
+    return None if len(set(v)) == len(v) else "values must be distinct"
 
 
 Name = Annotated[StrictStr, _check(lambda v: None if _NAME_RE.match(v) else "input names must be identifiers")]

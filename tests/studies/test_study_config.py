@@ -56,7 +56,7 @@ def test_minimal_is_valid_and_resolved() -> None:
     ({"doe.n": "ten"}, "doe.n: must be an integer (got str 'ten')"),
     ({"doe.replicates": True}, "doe.replicates: must be an integer (got bool True)"),
     ({"design.continuous.barrel_ratio": [0.9, 0.3]},
-     "design.continuous.barrel_ratio: empty range [0.9, 0.3] (lower bound must be < upper)"),
+     "design.continuous.barrel_ratio: empty range: the lower bound must be < the upper (got [0.9, 0.3])"),
     ({"design.continuous.barrel_ratio": [0.3]}, "design.continuous.barrel_ratio: must be [lower, upper]"),
     ({"design.categorical.loading_mode": []}, "design.categorical.loading_mode: empty list of values"),
     ({"optimise.acquisition": "pi"}, "optimise.acquisition: must be one of mean, ei, ucb (got 'pi')"),
