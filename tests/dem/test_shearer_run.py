@@ -195,6 +195,28 @@ def test_ejection_loads_more_than_pushing_at_the_same_drum(cache):
 
 
 @pytest.mark.slow
+def test_a_cowl_holds_pushing_mode_coal_for_the_vanes(cache):
+    """In pushing mode the drum's bottom sweeps backwards, and without a cowl most of the cut
+    coal leaves the drum at its back bottom into the cut track (docs/shearer.md). A cowl behind
+    the drum holds it in the vanes' reach: on the smoke drum at Dg/Dy 0.5, α 15°, seed 0 (two 4-s
+    runs, ~5 min each on one core) the steady loading rate with the cowl lies above the one without
+    by more than both 95 % intervals' half-widths together, and the drum track takes less of the
+    fated coal. (Measured: 46.6 % [33.9, 59.2] with the cowl against 5.6 % without.) The cowl's
+    runs crush more coal between the picks and the floor, hence the higher crush limit."""
+    base = {"preset": "smoke", "loading_mode": "pushing", "seed": 0}
+    plain = run_scenario(base)
+    cowl = run_scenario(base | {"cowl.enabled": True, "run.crush_limit": 0.05})
+    h = sum(0.5 * (s["loading_rate_interval"][1] - s["loading_rate_interval"][0]) for s in (plain, cowl))
+    assert cowl["loading_rate"] - plain["loading_rate"] > h, (cowl["loading_rate"], plain["loading_rate"], h)
+
+    def track_share(s):
+        count = s["fate"]["window"]["count"]
+        return count["drum_track"] / sum(count.values())
+
+    assert track_share(cowl) < 0.5 * track_share(plain)
+
+
+@pytest.mark.slow
 def test_full_scale_screw_chokes_at_the_largest_barrel(cache):
     """Full scale (`paper`, ejection, α 15°, 10-s cut; two runs of ~35–50 min each on one core):
     a helical conveyor chokes once its fill ratio ψ ∝ 1 / ((1 − (Dg/Dy)²) tan α) passes ~0.3–0.4
