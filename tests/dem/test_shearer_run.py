@@ -201,7 +201,7 @@ def test_a_cowl_holds_pushing_mode_coal_for_the_vanes(cache):
     the drum holds it in the vanes' reach: on the smoke drum at Dg/Dy 0.5, α 15°, seed 0 (two 4-s
     runs, ~5 min each on one core) the steady loading rate with the cowl lies above the one without
     by more than both 95 % intervals' half-widths together, and the drum track takes less of the
-    fated coal. (Measured: 46.6 % [33.9, 59.2] with the cowl against 5.6 % without.) The cowl's
+    fated coal. (Measured: 40.1 % [28.9, 51.4] with the cowl against 5.7 % [0, 13.5] without.) The cowl's
     runs crush more coal between the picks and the floor, hence the higher crush limit."""
     base = {"preset": "smoke", "loading_mode": "pushing", "seed": 0}
     plain = run_scenario(base)
