@@ -32,10 +32,12 @@ from .contact import (FASTMATH, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_
                       edem_rolling_torque, hertz_mindlin)
 from .neighbour import block_free_start, block_layout, build_pairs, transfer_history
 from .rigid import clump_update
-from .walls.kernels import body_transforms, closest_point_triangle, rotate, to_body
+from .walls.kernels import (MAX_WALL_CONTACTS, body_transforms, closest_point_triangle, rotate, to_body, wall_body_lever,
+                            wall_contact, wall_velocity)
+from .walls.mesh import MAX_MESH_CANDIDATES
 
-MAX_WALL_CONTACTS = 8
-MAX_MESH_CANDIDATES = 16  # nearest triangle contacts considered per particle and mesh
+__all__ = ["MAX_WALL_CONTACTS", "MAX_MESH_CANDIDATES", "STATUS_OK", "STATUS_NAN", "STATUS_UNSTABLE", "kick_drift",
+           "pair_forces", "particle_forces", "advance"]
 
 STATUS_OK = 0
 STATUS_NAN = 1
@@ -248,76 +250,6 @@ def pair_forces(p, pl, active, bonds, cpos, table, rolling_model, dt, fsum, reco
     return 0
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _wall_contact(i, obj, mat, nx, ny, nz, delta, lever, blever, wvx, wvy, wvz, b, body_omega,
-                  vel, omega, radius, mass, mtype, table, rolling_model, dt,
-                  old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, acc):
-    """One wall contact of particle i: carry its history, compute the force, add it.
-
-    ``lever`` (m): from the sphere's centre to the contact point; ``blever`` (m): from its body's
-    centre of mass (the clump's for a member) to the contact point, for the ``edem`` rolling law;
-    ``b`` the wall's body, whose spin ``body_omega[b]`` the relative rolling laws subtract.
-
-    ``acc = (nnew, used, fx, fy, fz, tx, ty, tz, omax)``: slots used so far (rows k*N + i), the
-    bit mask of old slots taken over, force (N), torque (N m), largest overlap/radius; returns
-    the updated tuple.
-    """
-    nnew, used = acc[0], acc[1]
-    if nnew >= MAX_WALL_CONTACTS:
-        return acc
-    n = old_count.shape[0]  # slot k of particle i is row k*n + i (slot-major: see WallSlots)
-    # carry the history of the old contact with this wall object whose normal is closest
-    best = -1
-    best_dot = 0.5
-    for k in range(old_count[i]):
-        r = k * n + i
-        if old_obj[r] == obj and not (used >> k) & 1:
-            dot = old_normal[r, 0] * nx + old_normal[r, 1] * ny + old_normal[r, 2] * nz
-            if dot > best_dot:
-                best_dot = dot
-                best = k
-    h = nnew * n + i
-    if best >= 0:
-        used |= 1 << best
-        for k in range(HISTORY_SIZE):
-            new_hist[h, k] = old_hist[best * n + i, k]
-    else:
-        for k in range(HISTORY_SIZE):
-            new_hist[h, k] = 0.0
-    new_obj[h] = obj
-    new_normal[h, 0] = nx
-    new_normal[h, 1] = ny
-    new_normal[h, 2] = nz
-    ox, oy, oz = omega[i, 0], omega[i, 1], omega[i, 2]
-    # particle surface velocity at the contact point, v + ω × (−lever·n), minus wall velocity
-    vx = vel[i, 0] - lever * (oy * nz - oz * ny) - wvx
-    vy = vel[i, 1] - lever * (oz * nx - ox * nz) - wvy
-    vz = vel[i, 2] - lever * (ox * ny - oy * nx) - wvz
-    ti = mtype[i]
-    fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
-        delta, nx, ny, nz, vx, vy, vz, ox - body_omega[b, 0], oy - body_omega[b, 1], oz - body_omega[b, 2],
-        radius[i], mass[i], table[ti, mat, P_ESTAR], table[ti, mat, P_GSTAR], table[ti, mat, P_BETA],
-        table[ti, mat, P_MUS], table[ti, mat, P_MUR], rolling_model, dt, new_hist, h)
-    if rolling_model == ROLLING_EDEM:
-        # the body's own spin, not relative to the wall's (EDEM); lever to its centre of mass
-        mx, my, mz = edem_rolling_torque(table[ti, mat, P_MUR], fn, blever, ox, oy, oz)
-    tx = -lever * (ny * ftz - nz * fty) + mx
-    ty = -lever * (nz * ftx - nx * ftz) + my
-    tz = -lever * (nx * fty - ny * ftx) + mz
-    return (nnew + 1, used, acc[2] + fx, acc[3] + fy, acc[4] + fz, acc[5] + tx, acc[6] + ty, acc[7] + tz,
-            max(acc[8], delta / radius[i]))
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _wall_body_lever(edem, i, x, y, z, nx, ny, nz, lever, clump, cpos):
-    """``blever`` of :func:`_wall_contact`: for the ``edem`` rolling law, the distance (m) from
-    particle i's body's centre of mass to the contact point (x, y, z) − lever·n; else ``lever``
-    (unused then, and not worth the clump lookup on the hot path)."""
-    if not edem:
-        return lever
-    return body_lever(i, x - lever * nx, y - lever * ny, z - lever * nz, clump, cpos, lever)
-
-
 @njit(cache=True)
 def _not_nan(v):
     """``v``, or 0 if it is NaN."""
@@ -335,16 +267,6 @@ def _store_count(count, i, value):
     """count[i] = value. Written through a call: numba (0.68) drops this store when it is
     made directly in the body of the prange loop of :func:`particle_forces`."""
     count[i] = value
-
-
-@njit(cache=True)
-def _wall_velocity(body_vel, body_omega, cen, b, x, y, z):
-    """Velocity (m/s) of body b's material point at world position (x, y, z): v + ω × (p − c)."""
-    ox, oy, oz = body_omega[b, 0], body_omega[b, 1], body_omega[b, 2]
-    rx, ry, rz = x - cen[b, 0], y - cen[b, 1], z - cen[b, 2]
-    return (body_vel[b, 0] + oy * rz - oz * ry,
-            body_vel[b, 1] + oz * rx - ox * rz,
-            body_vel[b, 2] + ox * ry - oy * rx)
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
@@ -373,13 +295,12 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
     trow_ptr, pj = pl.trow_ptr, pl.pj
     old_obj, old_normal, old_hist, old_count = wold.obj, wold.normal, wold.hist, wold.count
     new_obj, new_normal, new_hist, new_count = wnew.obj, wnew.normal, wnew.hist, wnew.count
+    # the wall styles' arrays (dem.walls: plane, cylinder, mesh), one by one: what enters the
+    # parallel loop must be plain arrays (tuples of arrays made this kernel 1.1-2.8x slower)
     body_c0, body_vel, body_omega = w.body_c0, w.body_vel, w.body_omega
-    plane_body, plane_point, plane_normal, plane_mat = w.plane_body, w.plane_point, w.plane_normal, w.plane_mat
-    cyl_body, cyl_point, cyl_axis, cyl_radius = w.cyl_body, w.cyl_point, w.cyl_axis, w.cyl_radius
-    cyl_inside, cyl_bounds, cyl_mat = w.cyl_inside, w.cyl_bounds, w.cyl_mat
-    mesh_body, mesh_mat, tris, tri_normal = w.mesh_body, w.mesh_mat, w.tris, w.tri_normal
-    grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris = (w.grid_lo, w.grid_h, w.grid_dims, w.grid_off,
-                                                                 w.cell_ptr, w.cell_tris)
+    plane_body, plane_point, plane_normal, plane_mat = w.plane
+    cyl_body, cyl_point, cyl_axis, cyl_radius, cyl_inside, cyl_bounds, cyl_mat = w.cylinder
+    mesh_body, mesh_mat, tris, tri_normal, grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris = w.mesh
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     rot, cen = body_transforms(body_c0, body_vel, body_omega, t)
     n_planes = plane_body.shape[0]
@@ -429,12 +350,12 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
             dist = (x - wplane[k, 0]) * nx + (y - wplane[k, 1]) * ny + (z - wplane[k, 2]) * nz
             if dist < rad and dist > -rad:
                 b = plane_body[k]
-                wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
+                wvx, wvy, wvz = wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
                 lev = max(dist, 0.0)
-                acc = _wall_contact(
+                acc = wall_contact(
                     i, k, plane_mat[k], nx, ny, nz, rad - dist, lev,
-                    _wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
+                    wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
         # cylinders (inside or outside), optionally bounded along the axis
@@ -459,12 +380,12 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                 sgn = 1.0
             if dist < rad and dist > -rad:
                 nx, ny, nz = sgn * rx / rho, sgn * ry / rho, sgn * rz / rho
-                wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
+                wvx, wvy, wvz = wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
                 lev = max(dist, 0.0)
-                acc = _wall_contact(
+                acc = wall_contact(
                     i, n_planes + k, cyl_mat[k], nx, ny, nz, rad - dist, lev,
-                    _wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
+                    wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
         # triangle meshes: static cell grid in each mesh's body frame. The candidate contacts
@@ -549,11 +470,11 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                     continue
                 dist = math.sqrt(scratch[rc, 0])
                 nx, ny, nz = rotate(rot, b, scratch[rc, 4], scratch[rc, 5], scratch[rc, 6])
-                wvx, wvy, wvz = _wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
+                wvx, wvy, wvz = wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
-                acc = _wall_contact(
+                acc = wall_contact(
                     i, n_planes + n_cyl + mm, mesh_mat[mm], nx, ny, nz, rad - dist, dist,
-                    _wall_body_lever(edem, i, x, y, z, nx, ny, nz, dist, clump, cpos), wvx, wvy, wvz,
+                    wall_body_lever(edem, i, x, y, z, nx, ny, nz, dist, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
         nnew, used, fx, fy, fz, tx, ty, tz, omax = acc

@@ -15,13 +15,15 @@ import numpy as np
 
 from . import engine
 from . import neighbour
+from . import stability
 from .clumps import DEFAULT_SCALE, quat_mul, quat_to_matrix, resolve_shape
 from .contact import ROLLING_MODELS
 from .geometry.mesh import MeshTopology
 from .materials import Interaction, Material, MaterialTable, rayleigh_time
 from . import bonds as bondlib
 from .state import N_STATE, Bonds, ClumpArrays, ParticleArrays, empty_bonds, empty_clumps, empty_pair_list, empty_wall_slots
-from .walls import KERNEL_ORDER, Cylinder, Mesh, Motion, Plane, kernel_ids, pack_walls, unit3, vec3
+from .walls import Cylinder, Mesh, Motion, Plane, kernel_ids, pack_walls, unit3, vec3
+from .walls import mesh as mesh_style
 
 
 SMALL_SYSTEM = neighbour.MIN_PARALLEL_FREE  # free particles below which a run uses one thread (2000)
@@ -376,51 +378,10 @@ class Simulation:
 
     @property
     def bond_time_step(self) -> float:
-        """Oscillation period 2π/ω_max (s) of the stiffest bonded mode (inf without bonds);
-        ``dt`` takes dt_fraction of it. ω_max² is bounded as Gershgorin's theorem bounds the
-        largest eigenvalue of the mass-scaled bond stiffness: twice the largest diagonal term,
-        Σ kn A / m in translation and Σ (kn I + ks A R_i (R_i + R_j)) / I_p in rotation (a clump:
-        over all its members' bonds, with the levers from its centre of mass; see the code); the
-        bonds' damping ratio ζ shortens it by √(1 + ζ²) − ζ."""
+        """Oscillation period (s) of the stiffest bonded mode (inf without bonds); ``dt`` takes
+        dt_fraction of it (Gershgorin's bound: :func:`dem.stability.bond_time_step`)."""
         if self._bond_dt is None:
-            b, p = self._bonds, self._p
-            if b.i.size == 0:
-                self._bond_dt = math.inf
-            else:
-                rb = b.params[:, bondlib.B_RADIUS]
-                area, inertia = np.pi * rb**2, 0.25 * np.pi * rb**4
-                k_lin = b.params[:, bondlib.B_KN] * area
-                n = self.n_particles
-                ktr = np.bincount(b.i, k_lin, n) + np.bincount(b.j, k_lin, n)
-                kn_i = b.params[:, bondlib.B_KN] * inertia
-                ks_a = b.params[:, bondlib.B_KS] * area
-                ri, rj = p.radius[b.i], p.radius[b.j]
-                krot = (np.bincount(b.i, kn_i + ks_a * ri * (ri + rj), n)
-                        + np.bincount(b.j, kn_i + ks_a * rj * (ri + rj), n))
-                w2 = 2.0 * np.maximum(ktr * p.inv_mass, krot * p.inv_inertia)
-                c = self._c
-                if c.mass.size:
-                    # a clump is one body: its bonds' stiffness summed over its members, and in
-                    # rotation about its centre each bond end's lever r (centre of mass to the
-                    # contact point) — kn A |r × n|² for the normal spring, ks A |r|² for the shear
-                    # spring, kn I for bending — over the clump's least principal moment
-                    x, X = p.pos, c.pos[np.maximum(p.clump, 0)]
-                    d = x[b.j] - x[b.i]
-                    nrm = d / np.linalg.norm(d, axis=1)[:, None]
-                    rot = np.zeros(n)
-                    for end, sign in ((b.i, 1.0), (b.j, -1.0)):
-                        r = x[end] + sign * p.radius[end][:, None] * nrm - X[end]
-                        np.add.at(rot, end, kn_i + k_lin * (np.cross(r, nrm) ** 2).sum(axis=1)
-                                  + ks_a * (r * r).sum(axis=1))
-                    member = p.clump >= 0
-                    w2[member] = 0.0
-                    cl = p.clump[member]
-                    ktr_c = np.bincount(cl, ktr[member], c.mass.size)
-                    krot_c = np.bincount(cl, rot[member], c.mass.size)
-                    w2 = np.concatenate([w2, 2.0 * np.maximum(ktr_c / c.mass, krot_c / c.inertia.min(axis=1))])
-                # viscous damping ζ narrows the stability limit ω dt < 2 to 2(√(1+ζ²) − ζ)
-                zeta = float(b.params[:, bondlib.B_ZETA].max())
-                self._bond_dt = 2.0 * math.pi / math.sqrt(float(w2.max())) * (math.sqrt(1.0 + zeta**2) - zeta)
+            self._bond_dt = stability.bond_time_step(self._p, self._bonds, self._c)
         return self._bond_dt
 
     def whole_bodies(self, ids) -> np.ndarray:
@@ -808,30 +769,8 @@ class Simulation:
 
     def _stability_limits(self) -> np.ndarray:
         """[overlap limit, max speed (m/s), domain lo (3), domain hi (3), 1/max speed²] for the kernels."""
-        p = self._p
-        pts = [p.pos]
-        for w in self.walls:
-            if isinstance(w, Mesh):
-                pts.append(w.vertices_at(self._time))
-        allp = np.concatenate(pts)
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
-        size = float(np.max(hi - lo)) + 2.0 * float(p.radius.max())
-        if self._domain_user is not None:
-            dlo, dhi = self._domain_user
-        else:
-            grow = max(10.0 * size, 1.0)
-            dlo, dhi = lo - grow, hi + grow
-        if self._max_speed_user is not None:
-            vmax = float(self._max_speed_user)
-        else:
-            speeds = [1.0, float(np.sqrt((p.vel**2).sum(axis=1)).max()),
-                      math.sqrt(2.0 * float(np.linalg.norm(self.gravity)) * size)]
-            for w in self.walls:
-                reach = size + float(np.linalg.norm(w.motion.center - 0.5 * (lo + hi)))
-                speeds.append(float(np.linalg.norm(w.motion.velocity))
-                              + float(np.linalg.norm(w.motion.angular_velocity)) * reach)
-            vmax = 10.0 * max(speeds)
-        return np.array([self.overlap_limit, vmax, *dlo, *dhi, 1.0 / vmax**2], dtype=np.float64)
+        return stability.stability_limits(self._p, self.walls, self._time, self.gravity, self.overlap_limit,
+                                          self._domain_user, self._max_speed_user)
 
     @property
     def max_speed(self) -> float:
@@ -845,31 +784,7 @@ class Simulation:
 
     def _check_walls(self) -> None:
         """Particles that start behind a plane or a cylinder wall are a clear error."""
-        p = self._p
-        for k, w in enumerate(self.walls):
-            if isinstance(w, Plane):
-                rot, cen = w.motion.transform(self._time)
-                nrm = rot @ w.normal
-                pt = cen + rot @ (w.point - w.motion.center)
-                dist = (p.pos - pt) @ nrm
-            elif isinstance(w, Cylinder):
-                rot, cen = w.motion.transform(self._time)
-                ax = rot @ w.axis
-                pt = cen + rot @ (w.point - w.motion.center)
-                rel = p.pos - pt
-                s = rel @ ax
-                rho = np.linalg.norm(rel - np.outer(s, ax), axis=1)
-                dist = (w.radius - rho) if w.inside else (rho - w.radius)
-                dist = np.where((s >= w.bounds[0]) & (s <= w.bounds[1]), dist, np.inf)
-            else:
-                continue
-            bad = dist < (1.0 - self.overlap_limit) * p.radius
-            if bad.any():
-                i = int(np.flatnonzero(bad)[0])
-                raise ValueError(
-                    f"particle {i} at {p.pos[i].tolist()} starts inside or deeply overlapping wall {k} "
-                    f"({type(w).__name__.lower()}): distance {dist[i]:.4g} m for radius {p.radius[i]:.4g} m "
-                    f"({int(bad.sum())} particles in all)")
+        stability.check_start_walls(self._p, self.walls, self._time, self.overlap_limit)
 
     def run(self, steps: int | None = None, duration: float | None = None, progress: bool = False,
             callback: Callable[["Simulation"], object] | None = None, every: int | None = None) -> "Simulation":
@@ -937,7 +852,7 @@ class Simulation:
     def _work_buffers(self) -> tuple[np.ndarray, ...]:
         """Per-particle work arrays of the kernels, reused across calls (so run(steps=1) is cheap)."""
         n = self.n_particles
-        rows = n * engine.MAX_MESH_CANDIDATES if any(isinstance(w, Mesh) for w in self.walls) else 1
+        rows = mesh_style.scratch_rows(n) if any(isinstance(w, Mesh) for w in self.walls) else 1
         work = getattr(self, "_work", None)
         if work is None or work[0].shape[0] != n or work[3].shape[0] != rows:
             work = (np.zeros(n), np.zeros(n), np.zeros((n, 7)), np.empty((rows, 8)))
@@ -970,15 +885,6 @@ class Simulation:
         if status != engine.STATUS_OK:
             raise SimulationError(self._instability_message(ovl))
 
-    def _kernel_walls(self) -> list[tuple[str, Plane | Cylinder | Mesh]]:
-        """``(label, wall)`` in the kernels' wall-object order: planes, then cylinders, then meshes
-        (:func:`dem.walls.pack_walls`); a wall's label is its name, else its kind and index."""
-        out = []
-        for kind, t in zip(("plane", "cylinder", "mesh"), KERNEL_ORDER):
-            ws = [w for w in self.walls if isinstance(w, t)]
-            out += [(w.name or f"{kind} {k}", w) for k, w in enumerate(ws)]
-        return out
-
     def overlap_diagnosis(self, i: int, overlap: float = 0.0) -> dict:
         """What particle ``i`` touches and whether an impact can explain its overlap.
 
@@ -992,73 +898,12 @@ class Simulation:
         ``"jam"`` when the impact overlap is less than half the overlap and one step less than a
         tenth of it — the particle is being driven slowly into its neighbours or walls, not
         bouncing — else ``"impact"`` (a time step too large for the stiffness or speed)."""
-        p = self._p
-        n = self.n_particles
-        x, r = p.pos[i], float(p.radius[i])
-        d = np.linalg.norm(p.pos - x, axis=1)
-        touch = (d < p.radius + r) & (np.arange(n) != i)
-        if p.clump[i] >= 0:
-            touch &= p.clump != p.clump[i]
-        ovl_pair = float(((p.radius + r - d)[touch] / np.minimum(p.radius[touch], r)).max()) if touch.any() else 0.0
-        b = self._bonds
-        intact = b.broken == bondlib.BROKEN_INTACT
-        partners = np.concatenate([b.j[(b.i == i) & intact], b.i[(b.j == i) & intact]])
-        bonded = np.zeros(n, bool)
-        bonded[partners] = True
-        slots = self._slots[0]
-        kernel_walls = self._kernel_walls()
-        touched = [kernel_walls[int(slots.obj[k * n + i])] for k in range(int(slots.count[i]))]
-        walls = sorted({label for label, _ in touched})
-        wall_speed = 0.0
-        for _, w in touched:
-            _, c = w.motion.transform(self._time)
-            v = w.motion.velocity + np.cross(w.motion.angular_velocity, x - c)
-            wall_speed = max(wall_speed, float(np.linalg.norm(v)))
-        speed = float(np.linalg.norm(p.vel[i]))
-        v_app = speed + wall_speed
-        coal = self.materials[self.materials.names[int(p.mtype[i])]]
-        e_star = coal.youngs_modulus / (1.0 - coal.poisson_ratio**2)  # against a rigid wall: the softest case
-        m = float(p.mass[i])
-        impact = (15.0 * m * v_app**2 / (16.0 * e_star * math.sqrt(r))) ** 0.4 / r
-        step = v_app * self.dt / r
-        ovl = max(ovl_pair, float(overlap))
-        jam = impact < 0.5 * ovl and step < 0.1 * ovl
-        return {"particle": int(i), "overlap": ovl, "speed": speed, "walls": walls,
-                "held": int((touch & (p.frozen > 0)).sum()), "bonded": int((touch & bonded).sum()),
-                "free": int((touch & (p.frozen == 0) & ~bonded).sum()), "approach_speed": v_app,
-                "impact_overlap": impact, "step_overlap": step, "kind": "jam" if jam else "impact"}
+        return stability.overlap_diagnosis(self._p, self._bonds, self._slots[0], self.walls, self.materials,
+                                           self._time, self.dt, i, overlap)
 
     def _instability_message(self, danger: np.ndarray) -> str:
-        p, lim = self._p, self._limits
-        d = np.where(np.isnan(danger), np.inf, danger)
-        i = int(np.argmax(d))
-        x, v = p.pos[i], p.vel[i]
-        speed = float(np.linalg.norm(v))
-        knob = (f"Likely cause: the time step is too large for the contact stiffness or impact speed — reduce "
-                f"dt_fraction (now {self.dt_fraction}, dt = {self.dt:.3g} s) or the Young's modulus of the materials.")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
-            what = f"particle {i} has NaN/infinite position or velocity"
-        elif np.any(x < lim[2:5]) or np.any(x > lim[5:8]):
-            what = (f"particle {i} left the domain {lim[2:5].round(3).tolist()}–{lim[5:8].round(3).tolist()} m "
-                    f"(at {x.round(3).tolist()} m)")
-        elif speed > lim[1]:
-            what = f"particle {i} moves at {speed:.4g} m/s, above max_speed = {lim[1]:.4g} m/s (energy blow-up)"
-        else:
-            what = (f"particle {i} at {np.round(x, 4).tolist()} m overlaps by {danger[i] * lim[0]:.3g} × its radius "
-                    f"(limit {lim[0]})")
-            g = self.overlap_diagnosis(i, float(danger[i] * lim[0]))
-            touches = ", ".join([*(f"wall '{w}'" for w in g["walls"]),
-                                 *(f"{g[k]} {k} particle{'s' if g[k] != 1 else ''}" for k in ("held", "bonded", "free")
-                                   if g[k])]) or "nothing"
-            what += f"; it touches {touches}"
-            if g["kind"] == "jam":
-                knob = (f"This is a kinematic jam, not a time-step problem: an impact at its approach speed "
-                        f"({g['approach_speed']:.3g} m/s) would overlap only {g['impact_overlap']:.2g} × its radius, so "
-                        f"it is being driven into what it touches (a moving wall against fixed walls or held "
-                        f"particles, or a gap narrower than the particle). Widen the clearance, let held particles "
-                        f"near moving parts go free, or treat such particles as crushed (the shearer scenario does); "
-                        f"a smaller dt_fraction will not help.")
-        return f"unstable run at t = {self._time:.6g} s (step {self._steps}): {what}. {knob}"
+        return stability.instability_message(self._p, self._limits, danger, self.overlap_diagnosis, self._time,
+                                             self._steps, self.dt, self.dt_fraction)
 
     # ------------------------------------------------------------------ output
     def write_vtk(self, directory: str | os.PathLike, fields: dict[str, np.ndarray] | None = None) -> Path:

@@ -79,17 +79,8 @@ moments; ``broken`` (B) uint8 (0 intact; see :mod:`dem.bonds`)."""
 WallSlots = namedtuple("WallSlots", ["obj", "normal", "hist", "count"])
 WallSlots.__doc__ = """Per-particle wall contacts, K slots per particle: slot k of particle i in row
 k*N + i (slot-major, so the first contacts of neighbouring particles lie side by side in
-memory): wall object id, world normal, 6-double history; ``count`` (N) slots in use."""
-
-WallArrays = namedtuple(
-    "WallArrays",
-    ["body_c0", "body_vel", "body_omega",
-     "plane_body", "plane_point", "plane_normal", "plane_mat",
-     "cyl_body", "cyl_point", "cyl_axis", "cyl_radius", "cyl_inside", "cyl_bounds", "cyl_mat",
-     "mesh_body", "mesh_mat", "tris", "tri_normal",
-     "grid_lo", "grid_h", "grid_dims", "grid_off", "cell_ptr", "cell_tris"],
-)
-WallArrays.__doc__ = """All wall primitives, packed (see dem.walls)."""
+memory): wall object id, world normal, 6-double history; ``count`` (N) slots in use.
+(The walls' own arrays are :class:`dem.walls.WallArrays`.)"""
 
 
 def empty_pair_list(n: int = 0) -> PairList:

@@ -10,12 +10,12 @@ The loading-mode convention (sense of rotation, vane hand) lives in
 """
 from .config import LOADING_MODES, PRESETS, ConfigError, ShearerConfig, allowed_keys, parse_set, resolve
 from .geometry import angular_velocity, drum_mesh, rotation_sign, vane_hand
-from .scene import Part, PartMotion, Scene, add_scene_to_simulation, build_scene, render_scene, write_scene
+from .scene import Part, Scene, add_scene_to_simulation, build_scene, render_scene, rotate_about_y, write_scene
 from .run import run_scenario, scenario_config
 
 __all__ = [
     "LOADING_MODES", "PRESETS", "ConfigError", "ShearerConfig", "allowed_keys", "parse_set", "resolve",
     "angular_velocity", "drum_mesh", "rotation_sign", "vane_hand",
-    "Part", "PartMotion", "Scene", "add_scene_to_simulation", "build_scene", "render_scene", "write_scene",
+    "Part", "Scene", "add_scene_to_simulation", "build_scene", "render_scene", "rotate_about_y", "write_scene",
     "run_scenario", "scenario_config",
 ]

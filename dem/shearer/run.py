@@ -37,7 +37,7 @@ from ..io.atomic import write_json, write_text
 from . import coal_wall, metrics
 from .config import ConfigError, ShearerConfig, resolve
 from .geometry import static_extent_x
-from .scene import build_scene
+from .scene import add_scene_to_simulation, build_scene
 
 __all__ = ["run_scenario", "scenario_config", "N_PACKINGS", "SUMMARY_KEYS"]
 
@@ -94,15 +94,6 @@ def scenario_config(config: Mapping[str, Any] | ShearerConfig, seed: int | None 
     return cfg, s, {**overrides, **({"loading_mode": mode} if mode else {})}
 
 
-def _rotate_about_y(v: np.ndarray, center: np.ndarray, phi: float) -> np.ndarray:
-    c, s = math.cos(phi), math.sin(phi)
-    r = v - center
-    out = r.copy()
-    out[:, 0] = c * r[:, 0] + s * r[:, 2]
-    out[:, 2] = -s * r[:, 0] + c * r[:, 2]
-    return out + center
-
-
 def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
     """The Simulation with scene and wall, and the wall's bookkeeping. ``attempt`` > 0 (a retry
     of a failed run) draws another drum start phase, so that a retry is not the same
@@ -136,17 +127,7 @@ def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
                 q = rng.normal(size=(grad.size, 4))  # random orientations
                 quat = q / np.linalg.norm(q, axis=1)[:, None]
             _add_coal(sim, cfg, gpos, grad, quat)
-    center = np.asarray(cfg.drum_center)
-    for part in scene.walls:
-        m = part.motion
-        if part.name == "floor":
-            sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=part.material, name="floor")
-            continue
-        if part.name == "roof":
-            continue
-        v = _rotate_about_y(part.vertices, center, phase) if part.name == "drum" else part.vertices
-        sim.add_mesh(v, part.triangles, material=part.material, center=m.center, velocity=m.velocity,
-                     angular_velocity=m.angular_velocity, name=part.name)
+    add_scene_to_simulation(sim, scene, floor="plane", drum_phase=phase)
     # the seam goes on beyond the web depth (a plane at the back of the wall, y = depth) and
     # the roof caps the face three particle diameters above the wall (a plane any lower
     # would trap particles between it and the pick tips)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry.mesh import MeshTopology
+from ..walls import Motion
 from .config import ShearerConfig
 from .geometry import (
     AXIS,
@@ -37,21 +38,8 @@ from .geometry import (
     vane_hand,
 )
 
-__all__ = ["PartMotion", "Part", "Scene", "build_scene", "write_scene", "render_scene", "add_scene_to_simulation"]
-
-
-@dataclass(frozen=True)
-class PartMotion:
-    """Prescribed rigid motion: the centre moves with ``velocity`` (m/s) from ``center``
-    (m, at t = 0); the part turns with ``angular_velocity`` (rad/s) about the centre."""
-
-    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    angular_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    @property
-    def is_static(self) -> bool:
-        return not (any(self.velocity) or any(self.angular_velocity))
+__all__ = ["Motion", "Part", "Scene", "build_scene", "write_scene", "render_scene", "add_scene_to_simulation",
+           "rotate_about_y"]
 
 
 @dataclass(frozen=True)
@@ -62,7 +50,7 @@ class Part:
     name: str
     vertices: np.ndarray
     triangles: np.ndarray
-    motion: PartMotion = field(default_factory=PartMotion)
+    motion: Motion = field(default_factory=Motion.make)
     material: str = "steel"
     is_wall: bool = True
 
@@ -103,12 +91,12 @@ class Scene:
             "cutting_radius": self.config.cutting_radius,
             "rotation_sign": rotation_sign(self.config.loading_mode),
             "vane_hand": vane_hand(self.config.loading_mode),
-            "angular_velocity": list(self.parts["drum"].motion.angular_velocity),
-            "haulage_velocity": list(self.parts["drum"].motion.velocity),
+            "angular_velocity": self.parts["drum"].motion.angular_velocity.tolist(),
+            "haulage_velocity": self.parts["drum"].motion.velocity.tolist(),
             "parts": {
                 p.name: {"triangles": p.n_triangles, "bounds": [p.bounds[0].tolist(), p.bounds[1].tolist()],
-                         "is_wall": p.is_wall, "center": list(p.motion.center),
-                         "velocity": list(p.motion.velocity), "angular_velocity": list(p.motion.angular_velocity)}
+                         "is_wall": p.is_wall, "center": p.motion.center.tolist(),
+                         "velocity": p.motion.velocity.tolist(), "angular_velocity": p.motion.angular_velocity.tolist()}
                 for p in self.parts.values()},
         }
 
@@ -123,19 +111,19 @@ def build_scene(config: ShearerConfig) -> Scene:
     drum = drum_mesh(cfg)
     center = _t3(cfg.drum_center)
     haul = _t3(haulage_velocity(cfg))
-    drum_motion = PartMotion(center, haul, _t3(angular_velocity(cfg)))
-    arm_motion = PartMotion(center, haul if cfg.ranging_arm.hauls else (0.0, 0.0, 0.0))
+    drum_motion = Motion.make(center, haul, _t3(angular_velocity(cfg)))
+    arm_motion = Motion.make(center, haul if cfg.ranging_arm.hauls else None)
     parts: dict[str, Part] = {"drum": Part("drum", drum.vertices, drum.triangles, drum_motion)}
     statics = [("ranging_arm", ranging_arm_mesh(cfg), arm_motion),
-               ("conveyor", conveyor_mesh(cfg), PartMotion()),
-               ("floor", floor_mesh(cfg), PartMotion())]
+               ("conveyor", conveyor_mesh(cfg), Motion.make()),
+               ("floor", floor_mesh(cfg), Motion.make())]
     if cfg.cowl.enabled:  # carried by the ranging arm
         statics.insert(1, ("cowl", cowl_mesh(cfg), arm_motion))
     for name, (v, t), motion in statics:
         topo = MeshTopology(v, t, name=name)  # validated, welded
         parts[name] = Part(name, topo.vertices, topo.triangles, motion)
     v, t = coal_wall_mesh(cfg)
-    parts["coal_wall"] = Part("coal_wall", v, t, PartMotion(), material="coal", is_wall=False)
+    parts["coal_wall"] = Part("coal_wall", v, t, Motion.make(), material="coal", is_wall=False)
     return Scene(cfg, parts, drum, _regions(cfg))
 
 
@@ -285,19 +273,37 @@ def write_scene(scene: Scene, out_dir: str | os.PathLike, png: bool = True) -> d
     return written
 
 
-def add_scene_to_simulation(sim, scene: Scene, floor: str = "mesh") -> dict[str, int]:
+def rotate_about_y(v: np.ndarray, center: np.ndarray, phi: float) -> np.ndarray:
+    """Points ``v`` (n, 3) m turned by ``phi`` (rad) about the y axis through ``center`` (m)."""
+    c, s = math.cos(phi), math.sin(phi)
+    r = v - center
+    out = r.copy()
+    out[:, 0] = c * r[:, 0] + s * r[:, 2]
+    out[:, 2] = -s * r[:, 0] + c * r[:, 2]
+    return out + center
+
+
+def add_scene_to_simulation(sim, scene: Scene, floor: str = "mesh", drum_phase: float | None = None
+                            ) -> dict[str, int]:
     """Add the scene's walls to ``sim`` (a :class:`dem.Simulation`) with their motion;
     returns ``{part name: wall id}``. ``floor="plane"`` adds the floor as an analytic plane
-    z = 0 instead of its mesh. The coal wall (a region) is not added."""
+    z = 0 (named "floor") instead of its mesh; ``drum_phase`` (rad) turns the drum about its
+    axis from its built position (the shearer run's start phase). The coal wall (a region)
+    is not added. This is the one function that puts the scene into a simulation: the
+    shearer run (:mod:`dem.shearer.run`) builds its walls with it."""
     if floor not in ("mesh", "plane"):
         raise ValueError(f"floor must be 'mesh' or 'plane', got {floor!r}")
     ids: dict[str, int] = {}
     for part in scene.walls:
         m = part.motion
         if part.name == "floor" and floor == "plane":
-            ids[part.name] = sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=part.material)
+            ids[part.name] = sim.add_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0), material=part.material,
+                                           name="floor")
             continue
-        ids[part.name] = sim.add_mesh(part.vertices, part.triangles, material=part.material,
+        v = part.vertices
+        if part.name == "drum" and drum_phase is not None:
+            v = rotate_about_y(v, m.center, drum_phase)
+        ids[part.name] = sim.add_mesh(v, part.triangles, material=part.material,
                                       center=m.center, velocity=m.velocity,
                                       angular_velocity=m.angular_velocity, name=part.name)
     return ids

@@ -1,4 +1,6 @@
-"""Numba kernels for walls: prescribed rigid motion and closest points on wall primitives.
+"""Numba kernels shared by the wall styles: prescribed rigid motion, closest points on
+triangles, and one wall contact once found (:func:`wall_contact`: its history, the contact
+law, its force), which :func:`dem.engine.particle_forces` applies for every style.
 
 Every wall belongs to a *body* with prescribed motion (docs/design.md §3.4): its reference centre
 ``c0`` moves with the translation velocity ``v`` (c(t) = c0 + v t) and the body rotates
@@ -9,9 +11,14 @@ computed in the body's own frame against the static reference geometry.
 from __future__ import annotations
 
 import math
-
 import numpy as np
 from numba import njit
+
+from ..contact import FASTMATH, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_EDEM, body_lever, edem_rolling_torque, hertz_mindlin
+from ..state import HISTORY_SIZE
+
+MAX_WALL_CONTACTS = 8  # wall contacts kept per particle and step (all styles together)
+
 
 # closest-point regions of a triangle
 REGION_FACE = 0
@@ -113,3 +120,83 @@ def closest_point_triangle(px, py, pz, tris, t):
     v = vb * denom
     w = vc * denom
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, REGION_FACE
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def wall_contact(i, obj, mat, nx, ny, nz, delta, lever, blever, wvx, wvy, wvz, b, body_omega,
+                 vel, omega, radius, mass, mtype, table, rolling_model, dt,
+                 old_obj, old_normal, old_hist, old_count, new_obj, new_normal, new_hist, acc):
+    """One wall contact of particle i: carry its history, compute the force, add it.
+
+    ``lever`` (m): from the sphere's centre to the contact point; ``blever`` (m): from its body's
+    centre of mass (the clump's for a member) to the contact point, for the ``edem`` rolling law;
+    ``b`` the wall's body, whose spin ``body_omega[b]`` the relative rolling laws subtract.
+
+    ``acc = (nnew, used, fx, fy, fz, tx, ty, tz, omax)``: slots used so far (rows k*N + i), the
+    bit mask of old slots taken over, force (N), torque (N m), largest overlap/radius; returns
+    the updated tuple.
+    """
+    nnew, used = acc[0], acc[1]
+    if nnew >= MAX_WALL_CONTACTS:
+        return acc
+    n = old_count.shape[0]  # slot k of particle i is row k*n + i (slot-major: see WallSlots)
+    # carry the history of the old contact with this wall object whose normal is closest
+    best = -1
+    best_dot = 0.5
+    for k in range(old_count[i]):
+        r = k * n + i
+        if old_obj[r] == obj and not (used >> k) & 1:
+            dot = old_normal[r, 0] * nx + old_normal[r, 1] * ny + old_normal[r, 2] * nz
+            if dot > best_dot:
+                best_dot = dot
+                best = k
+    h = nnew * n + i
+    if best >= 0:
+        used |= 1 << best
+        for k in range(HISTORY_SIZE):
+            new_hist[h, k] = old_hist[best * n + i, k]
+    else:
+        for k in range(HISTORY_SIZE):
+            new_hist[h, k] = 0.0
+    new_obj[h] = obj
+    new_normal[h, 0] = nx
+    new_normal[h, 1] = ny
+    new_normal[h, 2] = nz
+    ox, oy, oz = omega[i, 0], omega[i, 1], omega[i, 2]
+    # particle surface velocity at the contact point, v + ω × (−lever·n), minus wall velocity
+    vx = vel[i, 0] - lever * (oy * nz - oz * ny) - wvx
+    vy = vel[i, 1] - lever * (oz * nx - ox * nz) - wvy
+    vz = vel[i, 2] - lever * (ox * ny - oy * nx) - wvz
+    ti = mtype[i]
+    fx, fy, fz, ftx, fty, ftz, mx, my, mz, fn = hertz_mindlin(
+        delta, nx, ny, nz, vx, vy, vz, ox - body_omega[b, 0], oy - body_omega[b, 1], oz - body_omega[b, 2],
+        radius[i], mass[i], table[ti, mat, P_ESTAR], table[ti, mat, P_GSTAR], table[ti, mat, P_BETA],
+        table[ti, mat, P_MUS], table[ti, mat, P_MUR], rolling_model, dt, new_hist, h)
+    if rolling_model == ROLLING_EDEM:
+        # the body's own spin, not relative to the wall's (EDEM); lever to its centre of mass
+        mx, my, mz = edem_rolling_torque(table[ti, mat, P_MUR], fn, blever, ox, oy, oz)
+    tx = -lever * (ny * ftz - nz * fty) + mx
+    ty = -lever * (nz * ftx - nx * ftz) + my
+    tz = -lever * (nx * fty - ny * ftx) + mz
+    return (nnew + 1, used, acc[2] + fx, acc[3] + fy, acc[4] + fz, acc[5] + tx, acc[6] + ty, acc[7] + tz,
+            max(acc[8], delta / radius[i]))
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def wall_body_lever(edem, i, x, y, z, nx, ny, nz, lever, clump, cpos):
+    """``blever`` of :func:`wall_contact`: for the ``edem`` rolling law, the distance (m) from
+    particle i's body's centre of mass to the contact point (x, y, z) − lever·n; else ``lever``
+    (unused then, and not worth the clump lookup on the hot path)."""
+    if not edem:
+        return lever
+    return body_lever(i, x - lever * nx, y - lever * ny, z - lever * nz, clump, cpos, lever)
+
+
+@njit(cache=True)
+def wall_velocity(body_vel, body_omega, cen, b, x, y, z):
+    """Velocity (m/s) of body b's material point at world position (x, y, z): v + ω × (p − c)."""
+    ox, oy, oz = body_omega[b, 0], body_omega[b, 1], body_omega[b, 2]
+    rx, ry, rz = x - cen[b, 0], y - cen[b, 1], z - cen[b, 2]
+    return (body_vel[b, 0] + oy * rz - oz * ry,
+            body_vel[b, 1] + oz * rx - ox * rz,
+            body_vel[b, 2] + ox * ry - oy * rx)

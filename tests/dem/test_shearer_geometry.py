@@ -453,7 +453,7 @@ def test_static_parts_are_where_design_puts_them():
     assert tangent.coal_wall_bounds[0][0] == pytest.approx(cfg.cutting_radius)  # sump-in: the circle touches it
     for name in ("conveyor", "floor"):
         assert scene.parts[name].motion.is_static
-    assert scene.parts["ranging_arm"].motion.velocity == scene.parts["drum"].motion.velocity
+    assert np.array_equal(scene.parts["ranging_arm"].motion.velocity, scene.parts["drum"].motion.velocity)
     assert not any(scene.parts["ranging_arm"].motion.angular_velocity)
 
 

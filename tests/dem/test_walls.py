@@ -396,3 +396,19 @@ def test_adding_a_wall_keeps_the_other_walls_contact_histories():
     np.testing.assert_allclose(late.velocities, ref.velocities, rtol=0, atol=1e-9)
     forgot = _held_on_a_slope(2000, forget=True)
     assert np.linalg.norm(forgot.positions - ref.positions) > 1e-8
+
+
+def test_every_array_tuple_the_kernels_take_pickles_by_reference():
+    """numba's kernel cache keys a compiled kernel on its argument types, and pickles a
+    namedtuple class into the index: a class not reachable under its own name in its module
+    is pickled by value, never equals the live class again, and every new process compiles
+    the kernels afresh (minutes) instead of loading them."""
+    import pickle
+
+    from dem import state
+    from dem.walls import STYLES, WallArrays
+
+    classes = [state.ParticleArrays, state.ClumpArrays, state.PairList, state.ActiveSet, state.Bonds,
+               state.WallSlots, WallArrays, *(s.Arrays for s in STYLES)]
+    for cls in classes:
+        assert pickle.loads(pickle.dumps(cls)) is cls, cls.__name__
