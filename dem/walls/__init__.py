@@ -19,7 +19,7 @@ Each style's contact loop is one section of the step kernel
 functions of the style modules: numba's inliner refuses a call of more than 30 arguments
 (CPython passes those as ``*args``) and a loop needs ~30 arrays, and the ways round it that
 were measured — tuples of arrays into the parallel loop, or plain (not inlined) calls — made
-the step 1.1–10× slower and changed its rounding (``benchmarks/engine_ab.py``).
+the step 1.1–14× slower and changed its rounding (``benchmarks/engine_ab.py``).
 
 The kernels number the wall objects style by style in :data:`STYLES` order, each style's
 walls in order of addition (:func:`kernel_ids`). A new style is a new module, its entry in
