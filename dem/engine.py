@@ -32,8 +32,8 @@ from .contact import (FASTMATH, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_
                       edem_rolling_torque, hertz_mindlin)
 from .neighbour import block_free_start, block_layout, build_pairs, transfer_history
 from .rigid import clump_update
-from .walls.kernels import (MAX_WALL_CONTACTS, body_transforms, closest_point_triangle, rotate, to_body, wall_body_lever,
-                            wall_contact, wall_velocity)
+from .walls.kernels import (MAX_WALL_CONTACTS, body_transforms, closest_point_triangle, rotate, to_body,
+                            wall_body_lever, wall_contact, wall_velocity)
 from .walls.mesh import MAX_MESH_CANDIDATES
 
 __all__ = ["MAX_WALL_CONTACTS", "MAX_MESH_CANDIDATES", "STATUS_OK", "STATUS_NAN", "STATUS_UNSTABLE", "kick_drift",

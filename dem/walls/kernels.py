@@ -11,14 +11,15 @@ computed in the body's own frame against the static reference geometry.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 from numba import njit
 
-from ..contact import FASTMATH, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_EDEM, body_lever, edem_rolling_torque, hertz_mindlin
+from ..contact import (FASTMATH, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_EDEM, body_lever, edem_rolling_torque,
+                       hertz_mindlin)
 from ..state import HISTORY_SIZE
 
 MAX_WALL_CONTACTS = 8  # wall contacts kept per particle and step (all styles together)
-
 
 # closest-point regions of a triangle
 REGION_FACE = 0

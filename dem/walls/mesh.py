@@ -1,6 +1,7 @@
 """Wall style ``mesh``: a rigid triangle mesh. Its contacts are found through a static cell
 grid over its triangles in the mesh's own (reference) frame, built once when the walls are
-packed; a particle is looked up in the cell of its centre."""
+packed; a particle is looked up in the cell of its centre (the contact loop is the mesh
+section of :func:`dem.engine.particle_forces`)."""
 from __future__ import annotations
 
 from collections import namedtuple
@@ -39,8 +40,8 @@ class Mesh:
         return self.vertices_at(t)
 
 
-MeshArrays = namedtuple("MeshArrays", ["body", "mat", "tris", "tri_normal", "grid_lo", "grid_h", "grid_dims", "grid_off",
-                                   "cell_ptr", "cell_tris"])
+MeshArrays = namedtuple("MeshArrays", ["body", "mat", "tris", "tri_normal", "grid_lo", "grid_h", "grid_dims",
+                                       "grid_off", "cell_ptr", "cell_tris"])
 MeshArrays.__doc__ = """Meshes, packed: body index and material of each mesh; all meshes' triangles (T, 3, 3 m,
 reference frame) and unit normals; each mesh's cell grid: corner (m), cell size (m), cells per
 axis, offset of its first cell; CSR ``cell_ptr`` over all cells into ``cell_tris`` (triangle
