@@ -101,17 +101,12 @@ class Scene:
         }
 
 
-def _t3(a) -> tuple[float, float, float]:
-    return tuple(float(x) for x in a)  # type: ignore[return-value]
-
-
 def build_scene(config: ShearerConfig) -> Scene:
     """Build every part of the scene of a resolved ``config`` at t = 0."""
     cfg = config
     drum = drum_mesh(cfg)
-    center = _t3(cfg.drum_center)
-    haul = _t3(haulage_velocity(cfg))
-    drum_motion = Motion.make(center, haul, _t3(angular_velocity(cfg)))
+    center, haul = cfg.drum_center, haulage_velocity(cfg)
+    drum_motion = Motion.make(center, haul, angular_velocity(cfg))
     arm_motion = Motion.make(center, haul if cfg.ranging_arm.hauls else None)
     parts: dict[str, Part] = {"drum": Part("drum", drum.vertices, drum.triangles, drum_motion)}
     statics = [("ranging_arm", ranging_arm_mesh(cfg), arm_motion),

@@ -34,17 +34,16 @@ import numpy as np
 from . import cylinder, mesh, plane
 from .cylinder import Cylinder
 from .mesh import Mesh
-from .motion import Motion, unit3, vec3
+from .motion import Motion, stack_rows, unit3, vec3
 from .plane import Plane
 
 STYLES = (plane, cylinder, mesh)  # the kernels' order of wall objects
-KERNEL_ORDER = tuple(s.Spec for s in STYLES)
 
 WallArrays = namedtuple("WallArrays", ["body_c0", "body_vel", "body_omega", *(s.NAME for s in STYLES)])
 WallArrays.__doc__ = """All walls, packed for the kernels: each body's reference centre (B, 3 m), velocity
 (m/s) and angular velocity (rad/s), then one field per style (its ``Arrays``)."""
 
-__all__ = ["STYLES", "KERNEL_ORDER", "WallArrays", "Motion", "Plane", "Cylinder", "Mesh", "vec3", "unit3",
+__all__ = ["STYLES", "WallArrays", "Motion", "Plane", "Cylinder", "Mesh", "vec3", "unit3",
            "style_of", "kernel_ids", "kernel_labels", "pack_walls"]
 
 
@@ -90,7 +89,5 @@ def pack_walls(walls: list, margin: float) -> WallArrays:
         return len(bodies) - 1
 
     packed = [s.pack([w for w in walls if isinstance(w, s.Spec)], body, margin) for s in STYLES]
-    c0 = np.array([b.center for b in bodies], float).reshape(-1, 3)
-    bv = np.array([b.velocity for b in bodies], float).reshape(-1, 3)
-    bw = np.array([b.angular_velocity for b in bodies], float).reshape(-1, 3)
-    return WallArrays(np.ascontiguousarray(c0), np.ascontiguousarray(bv), np.ascontiguousarray(bw), *packed)
+    return WallArrays(stack_rows((b.center for b in bodies), 3), stack_rows((b.velocity for b in bodies), 3),
+                      stack_rows((b.angular_velocity for b in bodies), 3), *packed)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .motion import Motion
+from .motion import Motion, stack_rows
 
 NAME = "cylinder"
 
@@ -53,9 +53,8 @@ Spec = Cylinder
 def pack(walls: list[Cylinder], body, margin: float) -> Arrays:
     """Pack ``walls`` (in order); ``body(motion)`` numbers each wall's body."""
     return Arrays(np.array([body(w.motion) for w in walls], np.int64),
-                  np.ascontiguousarray(np.array([w.point for w in walls], float).reshape(-1, 3)),
-                  np.ascontiguousarray(np.array([w.axis for w in walls], float).reshape(-1, 3)),
+                  stack_rows((w.point for w in walls), 3), stack_rows((w.axis for w in walls), 3),
                   np.array([w.radius for w in walls], float),
                   np.array([int(w.inside) for w in walls], np.int64),
-                  np.ascontiguousarray(np.array([w.bounds for w in walls], float).reshape(-1, 2)),
+                  stack_rows((w.bounds for w in walls), 2),
                   np.array([w.material for w in walls], np.int64))

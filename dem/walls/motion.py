@@ -1,4 +1,4 @@
-"""Prescribed rigid motion of a wall body, and the vector checks the wall styles share."""
+"""Prescribed rigid motion of a wall body, and the vector helpers the wall styles share."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -12,6 +12,11 @@ def vec3(value, name: str) -> np.ndarray:
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be 3 finite numbers (got {value!r})")
     return a
+
+
+def stack_rows(values, width: int, dtype=float) -> np.ndarray:
+    """``values`` (vectors of ``width`` numbers each, or none) as a C-contiguous (n, width) array."""
+    return np.ascontiguousarray(np.array(list(values), dtype).reshape(-1, width))
 
 
 def unit3(value, name: str) -> np.ndarray:

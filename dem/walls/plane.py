@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .motion import Motion
+from .motion import Motion, stack_rows
 
 NAME = "plane"
 
@@ -43,6 +43,5 @@ Spec = Plane
 def pack(walls: list[Plane], body, margin: float) -> Arrays:
     """Pack ``walls`` (in order); ``body(motion)`` numbers each wall's body."""
     return Arrays(np.array([body(w.motion) for w in walls], np.int64),
-                  np.ascontiguousarray(np.array([w.point for w in walls], float).reshape(-1, 3)),
-                  np.ascontiguousarray(np.array([w.normal for w in walls], float).reshape(-1, 3)),
+                  stack_rows((w.point for w in walls), 3), stack_rows((w.normal for w in walls), 3),
                   np.array([w.material for w in walls], np.int64))
