@@ -32,9 +32,13 @@ from .contact import (FASTMATH, P_BETA, P_ESTAR, P_GSTAR, P_MUR, P_MUS, ROLLING_
                       edem_rolling_torque, hertz_mindlin)
 from .neighbour import block_free_start, block_layout, build_pairs, transfer_history
 from .rigid import clump_update
-from .walls.kernels import (MAX_WALL_CONTACTS, body_transforms, closest_point_triangle, rotate, to_body,
-                            wall_body_lever, wall_contact, wall_velocity)
+from .walls.cylinder import gap as cylinder_gap
+from .walls.kernels import (MAX_WALL_CONTACTS, body_transforms, rotate, to_body, wall_body_lever, wall_contact,
+                            wall_velocity, world_frames)
 from .walls.mesh import MAX_MESH_CANDIDATES
+from .walls.mesh import candidates as mesh_candidates
+from .walls.mesh import next_contact as mesh_next_contact
+from .walls.plane import gap as plane_gap
 
 __all__ = ["MAX_WALL_CONTACTS", "MAX_MESH_CANDIDATES", "STATUS_OK", "STATUS_NAN", "STATUS_UNSTABLE", "kick_drift",
            "pair_forces", "particle_forces", "advance"]
@@ -307,20 +311,8 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
     n_cyl = cyl_body.shape[0]
     n_mesh = mesh_body.shape[0]
     # planes and cylinders in the world frame at time t (a few numbers, once per step)
-    wplane = np.empty((n_planes, 6))
-    for k in range(n_planes):
-        b = plane_body[k]
-        px, py, pz = plane_point[k, 0] - body_c0[b, 0], plane_point[k, 1] - body_c0[b, 1], plane_point[k, 2] - body_c0[b, 2]
-        rx, ry, rz = rotate(rot, b, px, py, pz)
-        wplane[k, 0], wplane[k, 1], wplane[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
-        wplane[k, 3], wplane[k, 4], wplane[k, 5] = rotate(rot, b, plane_normal[k, 0], plane_normal[k, 1], plane_normal[k, 2])
-    wcyl = np.empty((n_cyl, 6))
-    for k in range(n_cyl):
-        b = cyl_body[k]
-        px, py, pz = cyl_point[k, 0] - body_c0[b, 0], cyl_point[k, 1] - body_c0[b, 1], cyl_point[k, 2] - body_c0[b, 2]
-        rx, ry, rz = rotate(rot, b, px, py, pz)
-        wcyl[k, 0], wcyl[k, 1], wcyl[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
-        wcyl[k, 3], wcyl[k, 4], wcyl[k, 5] = rotate(rot, b, cyl_axis[k, 0], cyl_axis[k, 1], cyl_axis[k, 2])
+    wplane = world_frames(rot, cen, body_c0, plane_body, plane_point, plane_normal)
+    wcyl = world_frames(rot, cen, body_c0, cyl_body, cyl_point, cyl_axis)
     red_d = 0.0
     red_o = 0.0
     red_bad = 0
@@ -344,10 +336,11 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
         acc = (0, 0, fx, fy, fz, tx, ty, tz, omax)
         x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
         rad = radius[i]
-        # planes (one-sided: the normal points into the domain)
+        # each style's section: its own kernel finds the contact geometry (distance, normal),
+        # one function (wall_contact) carries the history and applies the contact law.
+        # planes (one-sided: the normal points into the domain; dem.walls.plane)
         for k in range(n_planes):
-            nx, ny, nz = wplane[k, 3], wplane[k, 4], wplane[k, 5]
-            dist = (x - wplane[k, 0]) * nx + (y - wplane[k, 1]) * ny + (z - wplane[k, 2]) * nz
+            dist, nx, ny, nz = plane_gap(wplane, k, x, y, z)
             if dist < rad and dist > -rad:
                 b = plane_body[k]
                 wvx, wvy, wvz = wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
@@ -358,28 +351,11 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                     wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
-        # cylinders (inside or outside), optionally bounded along the axis
+        # cylinders (inside or outside), optionally bounded along the axis (dem.walls.cylinder)
         for k in range(n_cyl):
-            b = cyl_body[k]
-            ux, uy, uz = wcyl[k, 3], wcyl[k, 4], wcyl[k, 5]
-            rx, ry, rz = x - wcyl[k, 0], y - wcyl[k, 1], z - wcyl[k, 2]
-            s = rx * ux + ry * uy + rz * uz
-            if s < cyl_bounds[k, 0] or s > cyl_bounds[k, 1]:
-                continue
-            rx -= s * ux
-            ry -= s * uy
-            rz -= s * uz
-            rho = math.sqrt(rx * rx + ry * ry + rz * rz)
-            if rho == 0.0:
-                continue
-            if cyl_inside[k]:
-                dist = cyl_radius[k] - rho
-                sgn = -1.0
-            else:
-                dist = rho - cyl_radius[k]
-                sgn = 1.0
+            dist, nx, ny, nz = cylinder_gap(wcyl, cyl_radius, cyl_inside, cyl_bounds, k, x, y, z)
             if dist < rad and dist > -rad:
-                nx, ny, nz = sgn * rx / rho, sgn * ry / rho, sgn * rz / rho
+                b = cyl_body[k]
                 wvx, wvy, wvz = wall_velocity(body_vel, body_omega, cen, b, x - dist * nx, y - dist * ny,
                                                z - dist * nz)
                 lev = max(dist, 0.0)
@@ -388,85 +364,17 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
                     wall_body_lever(edem, i, x, y, z, nx, ny, nz, lev, clump, cpos), wvx, wvy, wvz,
                     b, body_omega, vel, omega, radius, mass, mtype, table, rolling_model, dt, old_obj, old_normal,
                     old_hist, old_count, new_obj, new_normal, new_hist, acc)
-        # triangle meshes: static cell grid in each mesh's body frame. The candidate contacts
-        # of one mesh are taken nearest first; one is kept only if its closest point lies in
-        # front of the tangent plane of every contact already kept (a point on or behind it
-        # is the same surface seen again: a shared edge or vertex of a flat or convex patch).
-        # Concave corners keep all their faces.
-        rad2_out = rad * rad * (1.0 + 1e-9)  # plane-distance rejection: a hair wider than the contact test
+        # triangle meshes (dem.walls.mesh): the candidates from the cell of the centre in each
+        # mesh's body frame, then kept or dropped nearest first
+        base = i * MAX_MESH_CANDIDATES
         for mm in range(n_mesh):
             b = mesh_body[mm]
             bx, by, bz = to_body(rot, cen, body_c0, b, x, y, z)
-            h = grid_h[mm]
-            cxi = int(math.floor((bx - grid_lo[mm, 0]) / h))
-            cyi = int(math.floor((by - grid_lo[mm, 1]) / h))
-            czi = int(math.floor((bz - grid_lo[mm, 2]) / h))
-            if (cxi < 0 or cyi < 0 or czi < 0 or cxi >= grid_dims[mm, 0]
-                    or cyi >= grid_dims[mm, 1] or czi >= grid_dims[mm, 2]):
-                continue
-            cell = grid_off[mm] + (cxi * grid_dims[mm, 1] + cyi) * grid_dims[mm, 2] + czi
-            base = i * MAX_MESH_CANDIDATES
-            nc = 0
-            for q in range(cell_ptr[cell], cell_ptr[cell + 1]):
-                tt = cell_tris[q]
-                # the distance to a triangle is at least the distance to its plane: most of a
-                # cell's triangles are rejected by this one dot product
-                dn = ((bx - tris[tt, 0, 0]) * tri_normal[tt, 0] + (by - tris[tt, 0, 1]) * tri_normal[tt, 1]
-                      + (bz - tris[tt, 0, 2]) * tri_normal[tt, 2])
-                if dn * dn >= rad2_out:
-                    continue
-                cpx, cpy, cpz, reg = closest_point_triangle(bx, by, bz, tris, tt)
-                ddx, ddy, ddz = bx - cpx, by - cpy, bz - cpz
-                dd2 = ddx * ddx + ddy * ddy + ddz * ddz
-                if dd2 >= rad * rad:
-                    continue
-                slot = nc
-                if nc == MAX_MESH_CANDIDATES:  # keep the nearest: replace the farthest
-                    slot = -1
-                    far = dd2
-                    for c in range(nc):
-                        if scratch[base + c, 0] > far:
-                            far = scratch[base + c, 0]
-                            slot = c
-                    if slot < 0:
-                        continue
-                else:
-                    nc += 1
-                dist = math.sqrt(dd2)
-                if dist > 1e-12 * rad:
-                    lnx, lny, lnz = ddx / dist, ddy / dist, ddz / dist
-                else:
-                    lnx, lny, lnz = tri_normal[tt, 0], tri_normal[tt, 1], tri_normal[tt, 2]
-                r = base + slot
-                scratch[r, 0] = dd2
-                scratch[r, 1] = cpx
-                scratch[r, 2] = cpy
-                scratch[r, 3] = cpz
-                scratch[r, 4] = lnx
-                scratch[r, 5] = lny
-                scratch[r, 6] = lnz
-                scratch[r, 7] = 0.0  # 0 pending, 1 kept, −1 dropped
-            eps = 1e-9 * rad
+            nc = mesh_candidates(grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris, tris, tri_normal, mm,
+                                 bx, by, bz, rad, scratch, base)
             for _ in range(nc):
-                c = -1
-                best = np.inf
-                for k in range(nc):
-                    if scratch[base + k, 7] == 0.0 and scratch[base + k, 0] < best:
-                        best = scratch[base + k, 0]
-                        c = k
-                rc = base + c
-                keep = True
-                for k in range(nc):
-                    ra = base + k
-                    if scratch[ra, 7] == 1.0:
-                        ahead = ((scratch[rc, 1] - scratch[ra, 1]) * scratch[ra, 4]
-                                 + (scratch[rc, 2] - scratch[ra, 2]) * scratch[ra, 5]
-                                 + (scratch[rc, 3] - scratch[ra, 3]) * scratch[ra, 6])
-                        if ahead <= eps:
-                            keep = False
-                            break
-                scratch[rc, 7] = 1.0 if keep else -1.0
-                if not keep:
+                rc = mesh_next_contact(scratch, base, nc, rad)
+                if rc < 0:
                     continue
                 dist = math.sqrt(scratch[rc, 0])
                 nx, ny, nz = rotate(rot, b, scratch[rc, 4], scratch[rc, 5], scratch[rc, 6])

@@ -10,20 +10,23 @@ A style is one module of this package and follows one protocol:
   ``extent_points(t)`` (points the run's domain must hold);
 - ``Arrays`` (a namedtuple) and ``pack(walls, body, margin)``, which packs the style's specs
   into it, numbering each wall's body through ``body(motion)``;
-- ``MAX_*`` constants and helpers its kernel loop needs (the mesh's cell grid, its scratch
-  rows).
+- ``MAX_*`` constants and helpers its kernel needs (the mesh's cell grid, its scratch rows);
+- its geometry kernels, numba functions inlined into the step: a plane's and a cylinder's
+  ``gap`` (distance and normal of a point), a mesh's ``candidates`` and ``next_contact``
+  (the triangles near a point, kept nearest first).
 
-Each style's contact loop is one section of the step kernel
-:func:`dem.engine.particle_forces`, and every section hands its contacts to one function,
-:func:`dem.walls.kernels.wall_contact` (history, contact law, force). The loops are not
-functions of the style modules: numba's inliner refuses a call of more than 30 arguments
-(CPython passes those as ``*args``) and a loop needs ~30 arrays, and the ways round it that
-were measured — tuples of arrays into the parallel loop, or plain (not inlined) calls — made
-the step 1.1–14× slower and changed its rounding (``benchmarks/engine_ab.py``).
+Each style has one section of the step kernel :func:`dem.engine.particle_forces`: a loop
+over the style's walls that calls its geometry kernel and hands each contact to one function,
+:func:`dem.walls.kernels.wall_contact` (history, contact law, force). The loop itself is not
+a function of the style module: numba's inliner refuses a call of more than 30 arguments
+(CPython passes those as ``*args``) and a loop with its contact needs ~30 arrays, and the
+ways round it that were measured (tuples of arrays into the parallel loop, or plain, not
+inlined, calls) made the step 1.1–14× slower and changed its rounding
+(``benchmarks/engine_ab.py``).
 
 The kernels number the wall objects style by style in :data:`STYLES` order, each style's
 walls in order of addition (:func:`kernel_ids`). A new style is a new module, its entry in
-:data:`STYLES` and its section of ``particle_forces``.
+:data:`STYLES` and its section (a few lines) of ``particle_forces``.
 """
 from __future__ import annotations
 

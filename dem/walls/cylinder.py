@@ -6,8 +6,12 @@ from __future__ import annotations
 from collections import namedtuple
 from dataclasses import dataclass
 
-import numpy as np
+import math
 
+import numpy as np
+from numba import njit
+
+from ..contact import FASTMATH
 from .motion import Motion, stack_rows
 
 NAME = "cylinder"
@@ -58,3 +62,26 @@ def pack(walls: list[Cylinder], body, margin: float) -> Arrays:
                   np.array([int(w.inside) for w in walls], np.int64),
                   stack_rows((w.bounds for w in walls), 2),
                   np.array([w.material for w in walls], np.int64))
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def gap(world, radius, inside, bounds, k, x, y, z):
+    """Distance (m) of the point (x, y, z) from cylinder ``k``'s surface, positive on the
+    particles' side, and the unit normal pointing to that side: ``(dist, nx, ny, nz)``;
+    ``dist`` is infinite beyond the axial ``bounds`` and on the axis. ``world`` holds the
+    cylinders' point and axis in the world frame at this step
+    (:func:`dem.walls.kernels.world_frames`)."""
+    ux, uy, uz = world[k, 3], world[k, 4], world[k, 5]
+    rx, ry, rz = x - world[k, 0], y - world[k, 1], z - world[k, 2]
+    s = rx * ux + ry * uy + rz * uz
+    if s < bounds[k, 0] or s > bounds[k, 1]:
+        return np.inf, 0.0, 0.0, 0.0
+    rx -= s * ux
+    ry -= s * uy
+    rz -= s * uz
+    rho = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if rho == 0.0:
+        return np.inf, 0.0, 0.0, 0.0
+    if inside[k]:
+        return radius[k] - rho, -rx / rho, -ry / rho, -rz / rho
+    return rho - radius[k], rx / rho, ry / rho, rz / rho

@@ -83,6 +83,22 @@ def rotate(rot, b, x, y, z):
             rot[b, 2, 0] * x + rot[b, 2, 1] * y + rot[b, 2, 2] * z)
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def world_frames(rot, cen, c0, body, point, direction):
+    """Each wall's reference ``point`` (m) and unit ``direction`` (a plane's normal, a
+    cylinder's axis) in the world frame of its ``body`` at the step's transforms ``rot``,
+    ``cen`` (:func:`body_transforms`): an (n, 6) array of point, direction, once per step."""
+    n = body.shape[0]
+    out = np.empty((n, 6))
+    for k in range(n):
+        b = body[k]
+        px, py, pz = point[k, 0] - c0[b, 0], point[k, 1] - c0[b, 1], point[k, 2] - c0[b, 2]
+        rx, ry, rz = rotate(rot, b, px, py, pz)
+        out[k, 0], out[k, 1], out[k, 2] = rx + cen[b, 0], ry + cen[b, 1], rz + cen[b, 2]
+        out[k, 3], out[k, 4], out[k, 5] = rotate(rot, b, direction[k, 0], direction[k, 1], direction[k, 2])
+    return out
+
+
 @njit(cache=True)
 def closest_point_triangle(px, py, pz, tris, t):
     """Closest point on triangle ``tris[t]`` (3,3) to p, and its region (Ericson 2005, §5.1.5)."""

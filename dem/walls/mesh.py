@@ -1,15 +1,20 @@
 """Wall style ``mesh``: a rigid triangle mesh. Its contacts are found through a static cell
 grid over its triangles in the mesh's own (reference) frame, built once when the walls are
-packed; a particle is looked up in the cell of its centre (the contact loop is the mesh
-section of :func:`dem.engine.particle_forces`)."""
+packed; a particle is looked up in the cell of its centre (:func:`candidates`), and its
+candidate contacts are kept or dropped nearest first (:func:`next_contact`)."""
 from __future__ import annotations
 
 from collections import namedtuple
 from dataclasses import dataclass
 
-import numpy as np
+import math
 
+import numpy as np
+from numba import njit
+
+from ..contact import FASTMATH
 from ..geometry.mesh import MeshTopology
+from .kernels import closest_point_triangle
 from .motion import Motion
 
 NAME = "mesh"
@@ -123,3 +128,91 @@ def pack(walls: list[Mesh], body, margin: float) -> Arrays:
     return Arrays(mesh_body, mesh_mat, cat(tris, (0, 3, 3)), cat(tnorm, (0, 3)),
                   cat([g[None] for g in glo], (0, 3)), np.array(gh, float), cat([g[None] for g in gdims], (0, 3), i64),
                   np.array(goff, i64), cat(cptr, (1,), i64), cat(ctris, (0,), i64))
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def candidates(grid_lo, grid_h, grid_dims, grid_off, cell_ptr, cell_tris, tris, tri_normal, mm, bx, by, bz, rad,
+               scratch, base):
+    """The candidate contacts of a sphere of radius ``rad`` (m) centred at (bx, by, bz) (mesh
+    ``mm``'s body frame) with that mesh: the triangles of its centre's cell closer than
+    ``rad``, at most ``MAX_MESH_CANDIDATES`` (the nearest kept), written to rows ``base …
+    base + nc − 1`` of ``scratch`` as (squared distance, closest point, unit normal from it to
+    the centre, state 0 = pending). Returns ``nc``."""
+    h = grid_h[mm]
+    cxi = int(math.floor((bx - grid_lo[mm, 0]) / h))
+    cyi = int(math.floor((by - grid_lo[mm, 1]) / h))
+    czi = int(math.floor((bz - grid_lo[mm, 2]) / h))
+    if (cxi < 0 or cyi < 0 or czi < 0 or cxi >= grid_dims[mm, 0]
+            or cyi >= grid_dims[mm, 1] or czi >= grid_dims[mm, 2]):
+        return 0
+    cell = grid_off[mm] + (cxi * grid_dims[mm, 1] + cyi) * grid_dims[mm, 2] + czi
+    rad2_out = rad * rad * (1.0 + 1e-9)  # plane-distance rejection: a hair wider than the contact test
+    nc = 0
+    for q in range(cell_ptr[cell], cell_ptr[cell + 1]):
+        tt = cell_tris[q]
+        # the distance to a triangle is at least the distance to its plane: most of a
+        # cell's triangles are rejected by this one dot product
+        dn = ((bx - tris[tt, 0, 0]) * tri_normal[tt, 0] + (by - tris[tt, 0, 1]) * tri_normal[tt, 1]
+              + (bz - tris[tt, 0, 2]) * tri_normal[tt, 2])
+        if dn * dn >= rad2_out:
+            continue
+        cpx, cpy, cpz, reg = closest_point_triangle(bx, by, bz, tris, tt)
+        ddx, ddy, ddz = bx - cpx, by - cpy, bz - cpz
+        dd2 = ddx * ddx + ddy * ddy + ddz * ddz
+        if dd2 >= rad * rad:
+            continue
+        slot = nc
+        if nc == MAX_MESH_CANDIDATES:  # keep the nearest: replace the farthest
+            slot = -1
+            far = dd2
+            for c in range(nc):
+                if scratch[base + c, 0] > far:
+                    far = scratch[base + c, 0]
+                    slot = c
+            if slot < 0:
+                continue
+        else:
+            nc += 1
+        dist = math.sqrt(dd2)
+        if dist > 1e-12 * rad:
+            lnx, lny, lnz = ddx / dist, ddy / dist, ddz / dist
+        else:
+            lnx, lny, lnz = tri_normal[tt, 0], tri_normal[tt, 1], tri_normal[tt, 2]
+        r = base + slot
+        scratch[r, 0] = dd2
+        scratch[r, 1] = cpx
+        scratch[r, 2] = cpy
+        scratch[r, 3] = cpz
+        scratch[r, 4] = lnx
+        scratch[r, 5] = lny
+        scratch[r, 6] = lnz
+        scratch[r, 7] = 0.0  # 0 pending, 1 kept, −1 dropped
+    return nc
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def next_contact(scratch, base, nc, rad):
+    """Take the nearest pending candidate of :func:`candidates` (rows ``base …``); keep it
+    only if its closest point lies in front of the tangent plane of every contact already
+    kept (a point on or behind one is the same surface seen again: a shared edge or vertex
+    of a flat or convex patch; concave corners keep all their faces). Returns its row, or
+    −1 when it is dropped; called ``nc`` times, it visits every candidate once."""
+    eps = 1e-9 * rad
+    c = -1
+    best = np.inf
+    for k in range(nc):
+        if scratch[base + k, 7] == 0.0 and scratch[base + k, 0] < best:
+            best = scratch[base + k, 0]
+            c = k
+    rc = base + c
+    for k in range(nc):
+        ra = base + k
+        if scratch[ra, 7] == 1.0:
+            ahead = ((scratch[rc, 1] - scratch[ra, 1]) * scratch[ra, 4]
+                     + (scratch[rc, 2] - scratch[ra, 2]) * scratch[ra, 5]
+                     + (scratch[rc, 3] - scratch[ra, 3]) * scratch[ra, 6])
+            if ahead <= eps:
+                scratch[rc, 7] = -1.0
+                return -1
+    scratch[rc, 7] = 1.0
+    return rc

@@ -7,7 +7,9 @@ from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from ..contact import FASTMATH
 from .motion import Motion, stack_rows
 
 NAME = "plane"
@@ -45,3 +47,12 @@ def pack(walls: list[Plane], body, margin: float) -> Arrays:
     return Arrays(np.array([body(w.motion) for w in walls], np.int64),
                   stack_rows((w.point for w in walls), 3), stack_rows((w.normal for w in walls), 3),
                   np.array([w.material for w in walls], np.int64))
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def gap(world, k, x, y, z):
+    """Signed distance (m) of the point (x, y, z) from plane ``k`` (negative behind it) and the
+    plane's unit normal: ``(dist, nx, ny, nz)``. ``world`` holds the planes' point and normal in
+    the world frame at this step (:func:`dem.walls.kernels.world_frames`)."""
+    nx, ny, nz = world[k, 3], world[k, 4], world[k, 5]
+    return (x - world[k, 0]) * nx + (y - world[k, 1]) * ny + (z - world[k, 2]) * nz, nx, ny, nz

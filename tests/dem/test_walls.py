@@ -412,3 +412,65 @@ def test_every_array_tuple_the_kernels_take_pickles_by_reference():
                state.WallSlots, WallArrays, *(s.Arrays for s in STYLES)]
     for cls in classes:
         assert pickle.loads(pickle.dumps(cls)) is cls, cls.__name__
+
+
+# --------------------------------------------------------------------------- style geometry kernels
+
+def test_plane_gap_is_the_signed_distance_along_the_normal():
+    from dem.walls.plane import gap
+
+    n = np.array([1.0, 2.0, 2.0]) / 3.0
+    world = np.array([[0.1, 0.2, 0.3, *n]])
+    p = np.array([0.1, 0.2, 0.3]) + 0.05 * n + np.array([2.0, -1.0, 0.0]) * 0.01  # (2, -1, 0) ⟂ n
+    d, nx, ny, nz = gap(world, 0, *p)
+    assert d == pytest.approx(0.05, abs=1e-15)
+    assert (nx, ny, nz) == tuple(n)
+    assert gap(world, 0, *(p - 0.08 * n))[0] == pytest.approx(-0.03, abs=1e-15)
+
+
+@pytest.mark.parametrize("inside", [True, False])
+def test_cylinder_gap_inside_outside_bounds_and_axis(inside):
+    from dem.walls.cylinder import gap
+
+    world = np.array([[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]])  # axis z through (0, 0, 1)
+    radius, flag, bounds = np.array([0.2]), np.array([int(inside)]), np.array([[-0.5, 0.5]])
+    d, nx, ny, nz = gap(world, radius, flag, bounds, 0, 0.15 * 0.6, 0.15 * 0.8, 1.3)  # ρ = 0.15, s = 0.3
+    sign = -1.0 if inside else 1.0
+    assert d == pytest.approx(-sign * 0.05, abs=1e-15)  # inside: 0.05 from the wall, on its side
+    assert (nx, ny, nz) == pytest.approx((sign * 0.6, sign * 0.8, 0.0), abs=1e-15)
+    assert gap(world, radius, flag, bounds, 0, 0.09, 0.12, 1.6)[0] == math.inf  # s = 0.6 beyond the bounds
+    assert gap(world, radius, flag, bounds, 0, 0.0, 0.0, 1.2)[0] == math.inf  # on the axis
+
+
+def _mesh_arrays(v, t, margin):
+    from dem.geometry.mesh import MeshTopology
+    from dem.walls import Mesh, Motion, pack_walls
+
+    return pack_walls([Mesh(MeshTopology(v, t), 0, Motion.make())], margin).mesh
+
+
+def _mesh_contacts(m, p, rad):
+    from dem.walls.mesh import MAX_MESH_CANDIDATES, candidates, next_contact
+
+    scratch = np.zeros((MAX_MESH_CANDIDATES, 8))
+    nc = candidates(m.grid_lo, m.grid_h, m.grid_dims, m.grid_off, m.cell_ptr, m.cell_tris, m.tris, m.tri_normal, 0,
+                    *p, rad, scratch, 0)
+    kept = [r for r in (next_contact(scratch, 0, nc, rad) for _ in range(nc)) if r >= 0]
+    return nc, [tuple(scratch[r, 4:7]) for r in kept], [math.sqrt(scratch[r, 0]) for r in kept]
+
+
+def test_mesh_kernels_keep_one_contact_on_a_flat_shared_vertex_and_one_per_face_in_a_valley():
+    # a flat square of 8 triangles: a sphere over its centre vertex touches all the triangles
+    # around it at the same closest point; one is kept, along the face normal
+    v, t = plane_mesh([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.2, 2)
+    nc, normals, dists = _mesh_contacts(_mesh_arrays(v, t, 0.02), (0.0, 0.0, 0.008), 0.01)
+    assert nc >= 4
+    assert len(normals) == 1 and normals[0] == pytest.approx((0.0, 0.0, 1.0)) and dists[0] == pytest.approx(0.008)
+    # a 90° valley (floor z = 0, wall x = 0 facing +x): a sphere in the corner touches both faces
+    v = np.array([[0, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [0, 0.1, 0], [0, -0.1, 0.1], [0, 0.1, 0.1]], float)
+    t = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 5], [0, 5, 4]])
+    nc, normals, dists = _mesh_contacts(_mesh_arrays(v, t, 0.02), (0.007, 0.0, 0.006), 0.01)
+    assert sorted(np.round(normals, 12).tolist()) == [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+    assert sorted(dists) == pytest.approx([0.006, 0.007])
+    # out of the grid: no candidates
+    assert _mesh_contacts(_mesh_arrays(v, t, 0.02), (1.0, 0.0, 0.0), 0.01)[0] == 0
