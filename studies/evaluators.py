@@ -7,12 +7,19 @@ Specs:
 - ``"analytic:<name>"`` - analytic test functions with a known optimum per loading mode
   (``bump``; ``flaky`` = bump that fails at random), for development, tests and CI;
 - ``"python:<module>:<attr>"`` - any importable factory ``attr(preset, overrides)`` that
-  returns an :class:`optimise.evaluator.Evaluator`. It imports and calls code a study file
+  returns an :class:`Evaluator`. It imports and calls code a study file
   names, so it is built only when the caller opts in (``allow_python=True``; on the command
   line ``--allow-python-evaluator``): a study file from elsewhere runs no code by default.
 
-All evaluators follow :mod:`optimise.evaluator`: called with a list of design points (dicts
-with the design inputs, ``seed`` and ``attempt``), they return a list of output dicts.
+**The evaluator protocol** (:class:`Evaluator`): an evaluator turns design points into measured
+outputs. The study runner only ever sees this protocol (``optimise`` sees neither: it asks for
+designs and is told outcomes). A design point is a dict of the design inputs (e.g.
+``barrel_ratio`` [-], ``helical_angle`` [deg], ``loading_mode``), plus ``seed`` (int, the run's
+random seed) and ``attempt`` (0 for the first try, 1.. for retries; for diagnostics only - a
+deterministic evaluator must give the same numbers for the same seed whatever the attempt). The
+answer for each point is a dict of outputs (e.g. ``loading_rate`` [%], ``axial_velocity``
+[m/s]) and any other metrics; nested dicts and lists are allowed and kept, scalars are
+tabulated.
 """
 from __future__ import annotations
 
@@ -23,13 +30,15 @@ import math
 import time
 import uuid
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from optimise.evaluator import DesignPoint, EvaluationError, Evaluator, Outputs
-
 __all__ = [
+    "Evaluator",
+    "EvaluationError",
+    "DesignPoint",
+    "Outputs",
     "EvaluatorUnavailable",
     "PythonEvaluatorRefused",
     "BumpEvaluator",
@@ -43,6 +52,25 @@ __all__ = [
     "is_analytic",
 ]
 
+
+DesignPoint = dict[str, Any]
+Outputs = dict[str, Any]
+
+
+class EvaluationError(RuntimeError):
+    """An evaluator could not produce outputs for a design point (a failed run)."""
+
+
+@runtime_checkable
+class Evaluator(Protocol):
+    """A callable from design points to their measured outputs (same length, same order).
+
+    ``version`` (optional attribute) names the evaluator's code version; it enters the
+    cache key of every run, so changing it invalidates cached results.
+    """
+
+    def __call__(self, points: list[DesignPoint]) -> list[Outputs]:  # pragma: no cover
+        ...
 
 
 class EvaluatorUnavailable(ValueError):

@@ -63,7 +63,7 @@ class FailsPushing(BumpEvaluator):
     version = "test-fails-pushing-1"
 
     def _one(self, point: dict[str, Any]) -> dict[str, Any]:
-        from optimise.evaluator import EvaluationError
+        from studies.evaluators import EvaluationError
 
         if point.get("loading_mode") == "pushing":
             raise EvaluationError("pushing always fails here")

@@ -1,14 +1,12 @@
 """The evaluator registry, the analytic evaluators and the executors (retries, threads)."""
 from __future__ import annotations
 
-import importlib.util
 import os
 
 import pytest
 
-from optimise.evaluator import EvaluationError, Evaluator
-from studies.evaluators import (BumpEvaluator, EvaluatorUnavailable,
-                                FlakyEvaluator, check_available, make_evaluator)
+from studies.evaluators import (BumpEvaluator, EvaluationError, Evaluator, FlakyEvaluator, check_available,
+                                make_evaluator)
 from studies.executors import LocalExecutor, SerialExecutor, Task, make_executor
 
 
