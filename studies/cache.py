@@ -15,11 +15,11 @@ import hashlib
 import json
 import os
 import warnings
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 from dem.io.atomic import write_text as atomic_write_text  # the one atomic writer of dem and studies
+from dem.version import code_version
 from studies.config import canonical_json
 
 __all__ = ["code_version", "run_key", "RunCache", "atomic_write_text", "set_aside",
@@ -58,12 +58,6 @@ def read_json(path: Path, kind: type = dict) -> Any:
     return value
 
 
-def code_version() -> str:
-    """drumopt's installed version (part of every cache key)."""
-    try:
-        return version("drumopt")
-    except PackageNotFoundError:  # pragma: no cover
-        return "unknown"
 
 
 def run_key(run_config: dict[str, Any], code: str | None = None) -> str:

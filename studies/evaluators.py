@@ -34,6 +34,8 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from dem.version import code_version
+
 __all__ = [
     "Evaluator",
     "EvaluationError",
@@ -268,13 +270,6 @@ ANALYTIC: dict[str, type] = {"bump": BumpEvaluator, "flaky": FlakyEvaluator}
 # --------------------------------------------------------------------------- DEM
 
 
-def _code_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("drumopt")
-    except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
-        return "unknown"
 
 
 class ShearerEvaluator:
@@ -297,7 +292,7 @@ class ShearerEvaluator:
     @property
     def version(self) -> str:
         mod = _import_shearer()
-        return f"dem-shearer-{getattr(mod, '__version__', _code_version())}"
+        return f"dem-shearer-{getattr(mod, '__version__', code_version())}"
 
     def scenario_config(self, point: DesignPoint) -> dict[str, Any]:
         cfg = {"preset": self.preset, **self.overrides}

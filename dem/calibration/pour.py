@@ -53,7 +53,6 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from importlib.metadata import PackageNotFoundError, version
 
 import numba
 import numpy as np
@@ -63,6 +62,7 @@ from numba import njit
 from ..coals import CoalModel, load_coal
 from ..materials import COAL, Material
 from ..simulation import Simulation
+from ..version import code_version
 from ._common import check_range, figure, out_dir, write_json
 from .repose import DEFAULT_COAL, DEFAULT_YOUNGS_MODULUS, _particle_bound, _settle
 
@@ -612,12 +612,6 @@ def bulk_density(coal: CoalModel | str = DEFAULT_COAL, n_particles: int = DEFAUL
         dt=sim.dt, steps=sim.steps, wall_time_s=time.perf_counter() - t0, method=method, positions=pos, radii=rad)
 
 
-def code_version() -> str:
-    """drumopt's installed version."""
-    try:
-        return version("drumopt")
-    except PackageNotFoundError:  # pragma: no cover
-        return "unknown"
 
 
 def run_bulk_density(seeds: int = 3, seed: int = 0, out=None, coal: CoalModel | str = DEFAULT_COAL,

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..io.atomic import write_json, write_text
+from ..version import code_version
 from . import coal_wall, metrics
 from .config import ConfigError, ShearerConfig, resolve
 from .geometry import static_extent_x
@@ -515,8 +516,6 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
 
 def _summary(cfg, seed, overrides, sim, bodies, rows, exc, codes, origin, build_info, fates, timing
              ) -> dict[str, Any]:
-    from importlib.metadata import PackageNotFoundError, version
-
     from .config import PRESET_SCOPE
 
     mass = bodies.mass
@@ -543,10 +542,7 @@ def _summary(cfg, seed, overrides, sim, bodies, rows, exc, codes, origin, build_
     unfated = counted & (fate == metrics.FATE_NONE)
     reach = metrics.within_reach(cfg, bodies.positions(sim), sim.time, fates.margin)
     loosened = exc & ~counted
-    try:
-        ver = version("drumopt")
-    except PackageNotFoundError:  # pragma: no cover
-        ver = "unknown"
+    ver = code_version()
     last = rows[-1]
 
     def clean(x):
