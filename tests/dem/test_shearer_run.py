@@ -223,7 +223,8 @@ def test_full_scale_screw_chokes_at_the_largest_barrel(cache):
     (docs/shearer.md: ψ 0.08–0.25 at Dg/Dy ≤ 0.79, 0.68–0.86 at 0.94). So at Dg/Dy 850/900 the
     steady loading rate lies below that at 0.49 by more than both 95 % intervals' half-widths
     together, and so does the axial velocity. (The seeds are the full-scale sweep's,
-    `studies/paper_sweep.toml`, whose runs gave 80.6 % [79.1, 82.1] and 55.4 % [53.2, 57.6].)"""
+    `studies/paper_sweep.toml`, whose 0.6.0 runs gave 82.2 % [80.7, 83.7] and 55.7 % [53.2, 58.2],
+    axial velocity 0.572 and 0.335 m/s.)"""
     runs = [run_scenario({"preset": "paper", "loading_mode": "ejection", "barrel_ratio": br, "helical_angle": 15.0},
                          seed=seed) for br, seed in ((0.4861111111111111, 2454031904), (0.9444444444444444, 1414150138))]
     mid, big = runs
