@@ -104,7 +104,7 @@ def test_toml_errors(tmp_path: Path) -> None:
         load_config(tmp_path / "missing.toml")
 
 
-@pytest.mark.parametrize("name", ["ci", "quickstart", "paper_barrel", "paper_sweep", "paper_sweep_cowl"])
+@pytest.mark.parametrize("name", ["ci", "quickstart", "paper_barrel", "paper_sweep", "paper_sweep_cowl", "fidelity_dem"])
 def test_shipped_studies_validate(name: str) -> None:
     cfg = load_config(STUDY_DIR / f"{name}.toml")
     assert cfg.study.name == name
@@ -123,6 +123,9 @@ def test_shipped_studies_validate(name: str) -> None:
 
         scene = resolve("paper", {**cfg.dem.overrides, "drum.barrel_ratio": cfg.design.continuous["barrel_ratio"][1]})
         assert scene.cowl.enabled and scene.run.duration == scene.metrics.steady_window_end == 15.0
+    if name == "fidelity_dem":  # two DEM levels, the answer at the dearer one
+        assert [f.preset for f in cfg.fidelities] == ["smoke", "lab"] and cfg.dem.preset == "lab"
+        assert cfg.fidelities[0].cost < cfg.fidelities[1].cost
     if name == "paper_barrel":
         lo, hi = cfg.design.continuous["barrel_ratio"]
         assert cfg.dem.preset == "paper"
