@@ -291,18 +291,28 @@ class _Crusher:
         return np.asarray([i for i in self.ids if i not in esc], dtype=np.int64)
 
 
+_EVENT_FIELDS = ("time", "particle", "overlap", "speed", "approach_speed", "impact_overlap", "step_overlap")
+
+
 def _crush_report(crusher: _Crusher) -> dict[str, Any]:
     """How many particles were crushed against what (walls by name, held particles, or in a
-    force chain of free particles only)."""
+    force chain of free particles only), of which kind (:meth:`dem.Simulation.overlap_diagnosis`:
+    ``jam`` — driven slowly in, beyond what an impact explains — or ``impact``), and each event
+    (time s, particle, overlap/radius, speed and approach speed m/s, the impact's and one step's
+    overlap/radius, kind, walls, touching held / bonded / free neighbours)."""
     ev = crusher.events
     walls: dict[str, int] = {}
     for g in ev:
         for w in g["walls"]:
             walls[w] = walls.get(w, 0) + 1
+    events = [{**{k: float(f"{g[k]:.4g}") if k != "particle" else int(g[k]) for k in _EVENT_FIELDS},
+               "kind": g["kind"], "walls": list(g["walls"]), "held": int(g["held"]), "bonded": int(g["bonded"]),
+               "free": int(g["free"])} for g in ev]
     return {"n": len(ev), "against_held": sum(1 for g in ev if g["held"]),
             "in_free_chains": sum(1 for g in ev if not g["held"] and not g["walls"]), "against_walls": walls,
+            "kinds": {k: sum(1 for g in ev if g["kind"] == k) for k in ("jam", "impact")},
             "limit": crusher.limit, "first_time": min((g["time"] for g in ev), default=None),
-            "escaped": len(crusher.escaped)}
+            "escaped": len(crusher.escaped), "events": events}
 
 
 class _Chain:

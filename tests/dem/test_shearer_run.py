@@ -52,6 +52,10 @@ def test_summary_holds_the_issue_keys(smoke_run):
     assert s["steady_info"]["window"][0] == pytest.approx(0.1) and s["steady_info"]["batch_s"] > 0
     assert s["config"]["drum"]["barrel_ratio"] == 0.55 and s["barrel_ratio"] == 0.55
     assert s["simulated_time"] == pytest.approx(0.6, abs=s["dt"])
+    ce = s["crush_events"]  # every crush event listed, each of one kind
+    assert ce["n"] == len(ce["events"]) == sum(ce["kinds"].values())
+    assert all(e["kind"] in ("jam", "impact") and e["overlap"] > 0 for e in ce["events"])
+    assert s["n_held_settled"] == 0  # run.sleep_settled is off by default
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk["loading_rate"] == s["loading_rate"]
     assert (out / "timeseries.csv").read_text().count("\n") == 14  # header + 13 samples: t = 0, 0.05, …, 0.6
@@ -348,3 +352,27 @@ def test_a_lump_wall_run_counts_each_lump_whole(tmp_path, monkeypatch):
     lump = 1280.0 * 4.0 / 3.0 * np.pi * 0.025**3
     n_lumps = sum(f["run"]["count"].values()) / 5
     assert 0.75 * lump < sum(f["run"]["mass"].values()) / n_lumps < 1.3 * lump
+
+
+def test_the_crush_report_counts_and_lists_every_event():
+    """crush_events: counts by what was touched and by kind, and each event's figures."""
+    from types import SimpleNamespace
+
+    from dem.shearer.run import _crush_report
+
+    def event(t, walls, held, kind):
+        return {"time": t, "particle": 7, "overlap": 0.31234567, "speed": 0.5, "approach_speed": 2.6,
+                "impact_overlap": 0.04, "step_overlap": 0.005, "kind": kind, "walls": walls, "held": held,
+                "bonded": 1, "free": 2}
+
+    crusher = SimpleNamespace(events=[event(0.4, ["drum", "floor"], 0, "jam"), event(0.2, [], 3, "jam"),
+                                      event(0.9, [], 0, "impact")], limit=50, escaped=[11])
+    r = _crush_report(crusher)
+    assert r["n"] == 3 and r["against_held"] == 1 and r["in_free_chains"] == 1
+    assert r["against_walls"] == {"drum": 1, "floor": 1} and r["kinds"] == {"jam": 2, "impact": 1}
+    assert r["first_time"] == 0.2 and r["escaped"] == 1 and r["limit"] == 50
+    assert [e["time"] for e in r["events"]] == [0.4, 0.2, 0.9] and r["events"][0]["overlap"] == 0.3123
+    assert r["events"][1] == {"time": 0.2, "particle": 7, "overlap": 0.3123, "speed": 0.5, "approach_speed": 2.6,
+                              "impact_overlap": 0.04, "step_overlap": 0.005, "kind": "jam", "walls": [],
+                              "held": 3, "bonded": 1, "free": 2}
+    json.dumps(r)  # it goes into summary.json
