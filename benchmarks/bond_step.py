@@ -10,7 +10,8 @@ Gershgorin bound on the bond network's top frequency. Two measurements:
   the start. A step past the real limit grows the energy and breaks bonds.
 - ``cut``: full smoke runs (4 s, the preset's window) at ``run.dt_fraction`` = each of
   ``--cut-fractions`` for ``--seeds`` seeds in ``--mode``, two runs at a time on one thread
-  each; reported: the loading rate per run and the mean ± standard error per fraction, and
+  each; reported: the loading rate per run and the mean ± standard error per fraction, the
+  crush events of each run (by kind and by what they touched; each event in the JSON) and
   the wall time.
 
     python benchmarks/bond_step.py stability [--preset paper] [--fractions 0.2 0.3 0.4 0.45 0.5 0.52 0.55 0.6] [--steps 12000]
@@ -79,10 +80,14 @@ def _cut_run(args: tuple[float, int, str]) -> dict:
     t0 = time.perf_counter()
     s = run_scenario({"preset": "smoke", "loading_mode": mode, "barrel_ratio": 0.5, "helical_angle": 15.0,
                       "run.dt_fraction": f}, seed=seed)
+    ce = s.get("crush_events", {})
     return {"fraction": f, "seed": seed, "mode": mode, "status": s.get("status"),
             "loading_rate": s.get("loading_rate"), "steady": s.get("steady"),
             "loading_rate_cumulative": s.get("loading_rate_cumulative"),
-            "n_cut": s.get("fate", {}).get("n_cut"), "wall_s": time.perf_counter() - t0}
+            "n_cut": s.get("fate", {}).get("n_cut"), "steps": s.get("steps"),
+            "crushed": ce.get("n"), "crush_kinds": ce.get("kinds"), "crushed_against": ce.get("against_walls"),
+            "crushed_in_free_chains": ce.get("in_free_chains"), "crush_events": ce.get("events"),
+            "wall_s": time.perf_counter() - t0}
 
 
 def cut(fractions: list[float], seeds: list[int], mode: str) -> dict:
@@ -91,8 +96,8 @@ def cut(fractions: list[float], seeds: list[int], mode: str) -> dict:
         rows = list(pool.map(_cut_run, tasks))
     for r in rows:
         print(f"f = {r['fraction']:.2f} seed {r['seed']}: {r['status']}, loading rate {r['loading_rate']:.2f} % "
-              f"(steady {r['steady']}), cumulative {r['loading_rate_cumulative']:.2f} %, {r['wall_s']:.0f} s",
-              flush=True)
+              f"(steady {r['steady']}), cumulative {r['loading_rate_cumulative']:.2f} %, crushed {r['crushed']} "
+              f"{r['crush_kinds']}, {r['steps']} steps, {r['wall_s']:.0f} s", flush=True)
     summary = {}
     for f in fractions:
         lr = [r["loading_rate"] for r in rows if r["fraction"] == f and r["loading_rate"] is not None]
