@@ -286,9 +286,6 @@ class RunConfig:
     packing_friction: StrictFloat = Field(0.3, ge=0.0, le=2.0, description="sliding friction while the wall packing settles")
     crush_limit: StrictFloat = Field(0.01, gt=0.0, le=0.2, description=(
         "the run stops once more than this fraction of its particles (at least 20) was taken out as crushed fines"))
-    sleep_settled: StrictBool = Field(False, description=(
-        "hold (freeze where it lies) cut coal fated to the drum track once it has been at rest for two samples "
-        "running, clear of the drum's reach: it never comes back into it, and held coal costs nothing per step"))
 
 
 @dataclass(frozen=True, config=CONFIG)

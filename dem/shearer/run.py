@@ -356,50 +356,6 @@ class _Chain:
         return np.asarray(self.ids, dtype=np.int64)
 
 
-class _Sleeper:
-    """``run.sleep_settled``: cut coal fated to the drum track (the floor behind the drum) and at
-    rest (slower than ``metrics.rest_speed``) at two samples running, with its centre clear of
-    the drum's reach (:func:`dem.shearer.metrics.within_reach` with ``margin``: the drum hauls
-    away from it and never comes back), is held where it lies — frozen, not parked. Free coal
-    still touches it as it touches the held wall. A held particle costs nothing per step, and in
-    pushing mode the drum track takes most of the cut coal. Its fate and zone do not change (a
-    fate is given once, at rest out of reach). A lump is held whole, and only when every member
-    qualifies."""
-
-    def __init__(self, cfg: ShearerConfig, n: int, margin: float) -> None:
-        self.enabled = bool(cfg.run.sleep_settled)
-        self.ids: list[int] = []
-        self.margin = margin
-        self.rest_speed = cfg.metrics.rest_speed
-        self.slow = np.zeros(n, dtype=bool)  # at rest at the previous sample
-
-    def advance(self, sim, bodies: _Bodies, cfg: ShearerConfig, fates: _Fates) -> None:
-        """Hold the drum-track coal that has come to rest clear of the drum."""
-        if not self.enabled:
-            return
-        slow = np.linalg.norm(bodies.velocities(sim), axis=1) < self.rest_speed
-        held = slow & self.slow & (fates.fate == metrics.DRUM_TRACK) & ~sim.frozen
-        self.slow = slow
-        if not held.any():
-            return
-        held &= ~metrics.within_reach(cfg, bodies.positions(sim), sim.time, self.margin)
-        if bodies.member.size and held[bodies.member].any():
-            # a lump only when every member qualifies (members share the lump's velocity and centre;
-            # their fates could differ only at a sample where the lump split its bonds)
-            ok = np.bincount(bodies.owner, held[bodies.member], minlength=sim.n_clumps) == np.bincount(
-                bodies.owner, minlength=sim.n_clumps)
-            held[bodies.member] &= ok[bodies.owner]
-        new = np.flatnonzero(held)
-        if new.size:
-            sim.freeze(new)
-            self.ids.extend(int(i) for i in new)
-
-    @property
-    def mask(self) -> np.ndarray:
-        """The particles held as settled drum-track coal, by index."""
-        return np.asarray(self.ids, dtype=np.int64)
-
-
 class _Fates:
     """Each particle's fate (:func:`dem.shearer.metrics.update_fates`) and the sample time it was
     given, s; crushed particles get CRUSHED at the sample after their crushing. Only the wall's
@@ -510,7 +466,6 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     crusher = _Crusher(sim, cfg, limit=max(20, math.floor(cfg.run.crush_limit * sim.n_particles + 1e-9)), pitch=pitch)
     fates = _Fates(cfg, sim.n_particles, build_info["n_wall"], reach_margin=2.0 * r_max)
     chain = _Chain(sim, cfg, zones, pitch)
-    sleeper = _Sleeper(cfg, sim.n_particles, margin=4.0 * r_max)
     try:
         row, exc, codes = _sample(sim, bodies, cfg, zones, origin, bonds0, 0.0, crusher, fates, chain)
         rows.append(row)
@@ -520,7 +475,6 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             near = coal_wall.wake(cfg, origin, t_next, margin) & frozen
             near[crusher.mask] = False  # crushed fines stay parked
             near[chain.mask] = False  # so does the coal the chain carried away
-            near[sleeper.mask] = False  # and the settled drum-track coal (run.sleep_settled)
             if near.any():
                 sim.unfreeze(np.flatnonzero(near))
             t0 = time.perf_counter()
@@ -530,7 +484,6 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
             row, exc, codes = _sample(sim, bodies, cfg, zones, origin, bonds0, time.perf_counter() - t_run0,
                                       crusher, fates, chain)
             chain.advance(sim, bodies, crusher.mask)
-            sleeper.advance(sim, bodies, cfg, fates)
             rows.append(row)
             if vtk and out_dir is not None and (k + 1) % vtk_every == 0:
                 _write_vtk(sim, out_dir, exc, codes, origin, cfg)
@@ -554,7 +507,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
                                     {"wall_time_s": time.perf_counter() - t_start, "build_s": t_build,
                                      "first_chunk_s": startup_s or 0.0, "run_s": time.perf_counter() - t_run0})
                     part.update(status="stopped", error=f"{type(error).__name__}: {error}",
-                                crush_events=_crush_report(crusher), n_held_settled=len(sleeper.ids))
+                                crush_events=_crush_report(crusher))
                     _write_json(out_dir / "summary.json", part)
                 except Exception:  # noqa: BLE001 - never mask the run's own error
                     pass
@@ -562,7 +515,7 @@ def run_scenario(config: Mapping[str, Any] | ShearerConfig, *, seed: int | None 
     summary = _summary(cfg, seed, overrides, sim, bodies, rows, exc, codes, origin, build_info, fates,
                        {"wall_time_s": wall, "build_s": t_build, "first_chunk_s": startup_s or 0.0,
                         "run_s": time.perf_counter() - t_run0})
-    summary.update(status="finished", crush_events=_crush_report(crusher), n_held_settled=len(sleeper.ids))
+    summary.update(status="finished", crush_events=_crush_report(crusher))
     if out_dir is not None:
         _write_json(out_dir / "summary.json", summary)
         _render(sim, cfg, exc, codes, out_dir / "final.png")

@@ -55,7 +55,6 @@ def test_summary_holds_the_issue_keys(smoke_run):
     ce = s["crush_events"]  # every crush event listed, each of one kind
     assert ce["n"] == len(ce["events"]) == sum(ce["kinds"].values())
     assert all(e["kind"] in ("jam", "impact") and e["overlap"] > 0 for e in ce["events"])
-    assert s["n_held_settled"] == 0  # run.sleep_settled is off by default
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk["loading_rate"] == s["loading_rate"]
     assert (out / "timeseries.csv").read_text().count("\n") == 14  # header + 13 samples: t = 0, 0.05, …, 0.6
@@ -273,54 +272,6 @@ def test_the_chain_carries_off_the_coal_in_the_groove_and_it_stays_loaded():
     sim.unfreeze([0])
     off.advance(sim, bodies, exclude=np.array([], dtype=np.int64))
     assert off.mask.size == 0
-
-
-def test_settled_drum_track_coal_is_held_where_it_lies():
-    """run.sleep_settled: coal fated to the drum track, at rest at two samples running and clear
-    of the drum's reach, is frozen where it lies (not parked), a lump only whole; coal in the
-    drum's reach, moving, or without a fate is left free; off by default."""
-    from dem.materials import Material
-    from dem.shearer import metrics
-    from dem.shearer.run import _Bodies, _Fates, _Sleeper
-
-    cfg = resolve("smoke").replace({"run.sleep_settled": True})
-    assert resolve("smoke").run.sleep_settled is False
-    c = metrics.drum_center_at(cfg, 0.0)
-    rc, y = cfg.cutting_radius, 0.5 * cfg.drum.width
-    far = c[0] - 3.0 * rc
-    pts = np.array([[far, y, 0.02],  # at rest, far behind the drum: held
-                    [c[0] - 0.5 * rc, y, c[2] - 0.5 * rc],  # at rest but in the drum's reach: free
-                    [far - 0.1, y, 0.02],  # moving: free
-                    [far - 0.2, y, 0.02]])  # at rest, no fate yet: free
-    sim = Simulation(gravity=(0.0, 0.0, -9.81))
-    sim.add_material(Material("coal", density=1280.0, youngs_modulus=1e7, poisson_ratio=0.3))
-    sim.add_spheres(pts, np.full(4, 0.008), material="coal")
-    sim.add_clumps([[far - 0.3, y, 0.03]], "pyramid", material="coal", scale=0.01)  # members 4-8, at rest
-    sim.set_velocities(np.array([[0.3, 0.0, 0.0]]), [2])
-    n = sim.n_particles
-    bodies = _Bodies(sim, 1280.0)
-    fates = _Fates(cfg, n, n, reach_margin=0.016)
-    fates.fate[[0, 1, 2, 4, 5, 6, 7, 8]] = metrics.DRUM_TRACK
-    before = sim.positions
-    sleeper = _Sleeper(cfg, n, margin=0.032)
-    sleeper.advance(sim, bodies, cfg, fates)
-    assert not sim.frozen.any()  # one sample at rest is not enough
-    sleeper.advance(sim, bodies, cfg, fates)
-    assert sorted(sleeper.mask.tolist()) == [0, 4, 5, 6, 7, 8]
-    assert sim.frozen.tolist() == [True, False, False, False] + [True] * 5
-    np.testing.assert_array_equal(sim.positions, before)  # held where it lies
-    # members of a lump of which one has no fate yet: the lump stays free
-    sim.unfreeze(list(range(n)))
-    fates.fate[6] = metrics.FATE_NONE
-    both = _Sleeper(cfg, n, margin=0.032)
-    both.advance(sim, bodies, cfg, fates)
-    both.advance(sim, bodies, cfg, fates)
-    assert both.mask.tolist() == [0]
-    off = _Sleeper(resolve("smoke"), n, margin=0.032)
-    sim.unfreeze([0])
-    off.advance(sim, bodies, cfg, fates)
-    off.advance(sim, bodies, cfg, fates)
-    assert off.mask.size == 0 and not sim.frozen.any()
 
 
 def test_the_carried_count_only_grows_and_is_reported(smoke_run):
