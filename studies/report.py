@@ -128,7 +128,7 @@ def write_plots(out: Path, cfg: StudyConfig, runs: pd.DataFrame, model: Any,
                     if len(off):
                         ax.plot(off[x], off[o], ".", ms=3, color=colour, alpha=0.25,
                                 label=f"{label}: DEM off the slice")
-                if len(rec) and pd.notna(rec[x].iloc[0]):
+                if len(rec) and x in rec and pd.notna(rec[x].iloc[0]):
                     cm = rec.get(f"{o}_confirmed_mean", pd.Series([np.nan])).iloc[0]
                     cs = rec.get(f"{o}_confirmed_std", pd.Series([np.nan])).iloc[0]
                     if pd.notna(cm):

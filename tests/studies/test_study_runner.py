@@ -229,3 +229,17 @@ def test_report_says_what_scale_the_answer_holds_for_and_how_many_runs_were_stea
     for overrides in ({"cowl.enabled": True}, {"cowl": {"enabled": True}}):  # dotted or nested, as the scene reads them
         cowl = "\n".join(_scale_lines(cfg("paper", ("pushing",), overrides), runs.iloc[:0]))
         assert "without a cowl" not in cowl
+
+
+def test_a_sweep_whose_budget_is_its_design_writes_every_output(tmp_path: Path) -> None:
+    """A validation sweep (`paper_sweep.toml`): the budget is the design of experiments, so no
+    group gets a recommendation; the report and the plots are still written, and say so."""
+    cfg = parse_config(small(optimise__budget=16, outputs__plots=True, outputs__report=True))
+    res = run_study(cfg, tmp_path / "sweep", progress=False)
+    out = tmp_path / "sweep"
+    assert len(pd.read_csv(out / "runs.csv")) == 16
+    assert (out / "report.md").stat().st_size > 0
+    assert (out / "plots" / "slice_barrel_ratio.png").stat().st_size > 0
+    assert json.loads((out / "state.json").read_text())["status"] != "failed"
+    assert "**ejection**: budget spent" in (out / "report.md").read_text()
+    assert res is not None
