@@ -846,7 +846,7 @@ class Simulation:
 
     # ------------------------------------------------------------------ output
     def write_vtk(self, directory: str | os.PathLike, fields: dict[str, np.ndarray] | None = None) -> Path:
-        """Write the current frame for ParaView (particles .vtp as part 0, mesh wall k as
+        """Write the current frame for ParaView (particles .vtu as part 0, mesh wall k as
         part k + 1) and update ``series.pvd`` in ``directory`` (the frames written there);
         returns the .pvd path. ``fields``: extra per-particle
         arrays (n or n×3) to write, e.g. an excavated flag."""
@@ -858,7 +858,7 @@ class Simulation:
         frame = len(frames)
         p = self._p
         files = []
-        name = f"particles_{frame:05d}.vtp"
+        name = f"particles_{frame:05d}.vtu"
         vtk.write_particles(d / name, p.pos, p.radius, {
             "velocity": p.vel, "angular_velocity": p.omega,
             "material": p.mtype.astype(np.float64), "id": np.arange(self.n_particles, dtype=np.float64),
@@ -867,7 +867,7 @@ class Simulation:
         files.append((name, 0))
         for k, w in enumerate(self.walls):
             if isinstance(w, Mesh):  # each mesh its own part: wall index + 1
-                mname = f"mesh{k}_{frame:05d}.vtp"
+                mname = f"mesh{k}_{frame:05d}.vtu"
                 vtk.write_mesh(d / mname, w.vertices_at(self._time), w.topology.tri_vertices)
                 files.append((mname, k + 1))
         frames.append((self._time, files))

@@ -15,30 +15,26 @@ from typing import IO, Any, Iterator
 
 PathLike = str | os.PathLike
 
-__all__ = ["atomic_write", "write_text", "write_json"]
+__all__ = ["atomic_path", "atomic_write", "write_text", "write_json"]
 
 
 @contextlib.contextmanager
-def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
-    """Open a temporary file next to ``path``; on success ``os.replace`` it onto ``path``.
+def atomic_path(path: PathLike) -> Iterator[Path]:
+    """A temporary path next to ``path`` (same suffix) for a writer that takes only a file
+    name (e.g. meshio); on success it is ``os.replace``-d onto ``path``.
 
     Readers never see a half-written file; on an exception the temporary file is removed
     and ``path`` is left untouched. The final file gets the existing file's permissions,
     or 0644 for a new one.
     """
     path = Path(path)
-    if "w" not in mode:
-        raise ValueError(f"atomic_write: mode must be a write mode, got {mode!r}")
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise ValueError(f"cannot write {path}: directory {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=directory)
+    os.close(fd)
     try:
-        kw = {} if "b" in mode else {"encoding": "utf-8", "newline": "\n"}
-        with os.fdopen(fd, mode, **kw) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
+        yield Path(tmp)
         try:
             perm = path.stat().st_mode & 0o777
         except FileNotFoundError:
@@ -49,6 +45,20 @@ def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
+    """Open a temporary file next to ``path`` (:func:`atomic_path`), flushed to disk and moved
+    onto ``path`` on success; on an exception ``path`` is left untouched."""
+    if "w" not in mode:
+        raise ValueError(f"atomic_write: mode must be a write mode, got {mode!r}")
+    with atomic_path(path) as tmp:
+        kw = {} if "b" in mode else {"encoding": "utf-8", "newline": "\n"}
+        with open(tmp, mode, **kw) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
 
 
 def write_text(path: PathLike, text: str, *, make_parents: bool = True) -> None:

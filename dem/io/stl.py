@@ -3,6 +3,11 @@
 Coordinates are taken as metres (STL files carry no unit; scale on the caller's side).
 Facet normals stored in a file are ignored on read: the orientation is the vertex order
 (counter-clockwise seen from the side the normal points to, see :mod:`dem.geometry.mesh`).
+
+Written here rather than taken from numpy-stl or meshio: both return damaged files without
+an error (numpy-stl reads 11 of 12 triangles of a binary file cut short; meshio reads an
+ASCII file without ``endsolid``; both take NaN coordinates), and the checks below would be
+needed around either (``benchmarks/stl_readers.py``, docs/engine.md).
 """
 
 from __future__ import annotations

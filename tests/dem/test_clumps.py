@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import math
 
+import meshio
 import numpy as np
 import pytest
 from numpy.polynomial import Polynomial as P
 
 from dem import Interaction, Material, Simulation
 from dem.clumps import SHAPES, mass_properties, named_shape, quat_to_matrix
-from dem.io.vtk import read_vtp
 
 SOFT = Material("soft", density=1280.0, youngs_modulus=1e7, poisson_ratio=0.28)
 RHO = 1280.0  # kg/m³, coal
@@ -337,10 +337,10 @@ def test_write_vtk_writes_members(tmp_path):
     sim.add_clumps([[0, 0, 0.1]], "pyramid")
     sim.run(steps=3)
     sim.write_vtk(tmp_path)
-    p = read_vtp(tmp_path / "particles_00000.vtp")
-    np.testing.assert_array_equal(p["points"], sim.positions)
-    np.testing.assert_array_equal(p["point_data"]["clump"], [-1, 0, 0, 0, 0, 0])
-    np.testing.assert_array_equal(p["point_data"]["radius"], sim.radii)
+    p = meshio.read(tmp_path / "particles_00000.vtu")
+    np.testing.assert_array_equal(p.points, sim.positions)
+    np.testing.assert_array_equal(p.point_data["clump"], [-1, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(p.point_data["radius"], sim.radii)
 
 
 def test_bonds_join_clumps_to_spheres_but_never_members_of_one_clump():

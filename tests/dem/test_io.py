@@ -6,11 +6,12 @@ import os
 import struct
 import xml.etree.ElementTree as ET
 
+import meshio
 import numpy as np
 import pytest
 
 from dem.geometry.mesh import MeshTopology, box_mesh, cylinder_mesh
-from dem.io import read_pvd, read_stl, read_vtp, write_mesh, write_particles, write_pvd, write_stl
+from dem.io import read_pvd, read_stl, write_mesh, write_particles, write_pvd, write_stl
 
 
 def _same_mesh(v1, t1, v2, t2, atol=0.0):
@@ -157,61 +158,59 @@ def test_vtk_particles_roundtrip(tmp_path, binary):
     vel = rng.normal(size=(n, 3))
     mat = rng.integers(0, 3, n).astype(np.int32)
     exc = rng.random(n) > 0.5
-    f = tmp_path / "p.vtp"
+    f = tmp_path / "p.vtu"
     write_particles(f, pos, rad, {"velocity": vel, "material": mat, "excavated": exc}, binary=binary)
 
-    root = ET.parse(f).getroot()  # plain XML parse
-    assert root.get("type") == "PolyData"
-    piece = root.find("PolyData/Piece")
-    assert piece.get("NumberOfPoints") == str(n) and piece.get("NumberOfVerts") == str(n)
+    root = ET.parse(f).getroot()  # plain XML: what ParaView's reader sees
+    assert root.get("type") == "UnstructuredGrid"
+    piece = root.find("UnstructuredGrid/Piece")
+    assert piece.get("NumberOfPoints") == str(n) and piece.get("NumberOfCells") == str(n)
     names = [el.get("Name") for el in piece.findall("PointData/DataArray")]
     assert names == ["radius", "velocity", "material", "excavated"]
+    rtol = 0.0 if binary else 1e-11  # meshio's ASCII keeps 12 significant digits
     if not binary:
         r_text = piece.find("PointData/DataArray[@Name='radius']").text.split()
-        np.testing.assert_array_equal(np.array(r_text, float), rad)
+        np.testing.assert_allclose(np.array(r_text, float), rad, rtol=rtol, atol=0)
 
-    d = read_vtp(f)
-    np.testing.assert_array_equal(d["points"], pos)
-    np.testing.assert_array_equal(d["point_data"]["radius"], rad)
-    np.testing.assert_array_equal(d["point_data"]["velocity"], vel)
-    np.testing.assert_array_equal(d["point_data"]["material"], mat)
-    np.testing.assert_array_equal(d["point_data"]["excavated"], exc.astype(np.uint8))
-    conn, off = d["verts"]
-    np.testing.assert_array_equal(conn, np.arange(n))
-    np.testing.assert_array_equal(off, np.arange(1, n + 1))
+    d = meshio.read(f)
+    np.testing.assert_allclose(d.points, pos, rtol=rtol, atol=1e-300)
+    np.testing.assert_allclose(d.point_data["radius"], rad, rtol=rtol, atol=0)
+    np.testing.assert_allclose(d.point_data["velocity"], vel, rtol=rtol, atol=1e-300)
+    np.testing.assert_array_equal(d.point_data["material"], mat)
+    np.testing.assert_array_equal(d.point_data["excavated"], exc.astype(np.uint8))
+    assert [c.type for c in d.cells] == ["vertex"]
+    np.testing.assert_array_equal(d.cells[0].data.ravel(), np.arange(n))
 
 
 def test_vtk_particles_errors_and_empty(tmp_path):
-    f = tmp_path / "p.vtp"
-    with pytest.raises(ValueError, match=r"p\.vtp: array 'v' must have shape \(2,\)"):
+    f = tmp_path / "p.vtu"
+    with pytest.raises(ValueError, match=r"p\.vtu: array 'v' must have shape \(2,\)"):
         write_particles(f, np.zeros((2, 3)), np.ones(2), {"v": np.zeros(3)})
     with pytest.raises(ValueError, match="reserved"):
         write_particles(f, np.zeros((2, 3)), np.ones(2), {"radius": np.zeros(2)})
     with pytest.raises(ValueError, match="positions row 1 is non-finite"):
         write_particles(f, [[0, 0, 0], [np.inf, 0, 0]], np.ones(2))
-    assert not f.exists()
-    write_particles(f, np.zeros((0, 3)), np.zeros(0))
-    d = read_vtp(f)
-    assert d["n_points"] == 0 and d["points"].shape == (0, 3)
+    assert not f.exists() and not list(tmp_path.iterdir())  # nothing written, no temporary left
+    write_particles(f, np.zeros((0, 3)), np.zeros(0))  # an empty frame is a valid file
+    piece = ET.parse(f).getroot().find("UnstructuredGrid/Piece")
+    assert piece.get("NumberOfPoints") == "0" and piece.get("NumberOfCells") == "0"
 
 
 @pytest.mark.parametrize("binary", [True, False])
 def test_vtk_mesh_roundtrip(tmp_path, binary):
     v, t = box_mesh([0, 0, 0], [1, 2, 3])
     wear = np.linspace(0, 1, 12)
-    f = tmp_path / "m.vtp"
+    f = tmp_path / "m.vtu"
     write_mesh(f, v, t, cell_data={"wear": wear, "normal": MeshTopology(v, t).normals},
                point_data={"id": np.arange(8)}, binary=binary)
-    d = read_vtp(f)
-    assert d["n_points"] == 8 and d["n_polys"] == 12
-    np.testing.assert_array_equal(d["points"], v)
-    conn, off = d["polys"]
-    np.testing.assert_array_equal(conn.reshape(-1, 3), t)
-    np.testing.assert_array_equal(off, 3 * np.arange(1, 13))
-    np.testing.assert_array_equal(d["cell_data"]["wear"], wear)
-    assert d["cell_data"]["normal"].shape == (12, 3)
-    np.testing.assert_array_equal(d["point_data"]["id"], np.arange(8))
-    with pytest.raises(ValueError, match=r"m\.vtp: array 'wear' must have shape \(12,\)"):
+    d = meshio.read(f)
+    assert [c.type for c in d.cells] == ["triangle"]
+    np.testing.assert_array_equal(d.points, v)  # whole numbers: exact in ASCII too
+    np.testing.assert_array_equal(d.cells[0].data, t)
+    np.testing.assert_allclose(d.cell_data["wear"][0], wear, rtol=0.0 if binary else 1e-11, atol=0)
+    assert d.cell_data["normal"][0].shape == (12, 3)
+    np.testing.assert_array_equal(d.point_data["id"], np.arange(8))
+    with pytest.raises(ValueError, match=r"m\.vtu: array 'wear' must have shape \(12,\)"):
         write_mesh(f, v, t, cell_data={"wear": np.zeros(8)})
 
 

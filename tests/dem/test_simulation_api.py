@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import math
 
+import meshio
 import numpy as np
 import pytest
 
 import dem
 from dem import COAL, COAL_COAL, COAL_STEEL, STEEL, Interaction, Material, Simulation, SimulationError
 from dem.geometry.mesh import plane_mesh
-from dem.io.vtk import read_pvd, read_vtp
+from dem.io.vtk import read_pvd
 
 # A reduced stiffness (docs/design.md §3.1: a documented speed knob) for the many-particle cases:
 # dt ≈ 20× the coal value.
@@ -194,21 +195,21 @@ def test_write_vtk_writes_readable_frames(tmp_path):
     entries = read_pvd(pvd)
     assert len(entries) == 6  # particles + one mesh per frame
     for f, (time, pos, vel, verts) in enumerate(frames):
-        names = {e[1]: e[0] for e in entries if e[1].endswith(f"_{f:05d}.vtp")}
-        assert set(names) == {f"particles_{f:05d}.vtp", f"mesh{k}_{f:05d}.vtp"}
+        names = {e[1]: e[0] for e in entries if e[1].endswith(f"_{f:05d}.vtu")}
+        assert set(names) == {f"particles_{f:05d}.vtu", f"mesh{k}_{f:05d}.vtu"}
         assert all(tt == time for tt in names.values())
-        p = read_vtp(tmp_path / "out" / f"particles_{f:05d}.vtp")
-        np.testing.assert_array_equal(p["points"], pos)
-        np.testing.assert_array_equal(p["point_data"]["radius"], [0.01, 0.012])
-        np.testing.assert_array_equal(p["point_data"]["velocity"], vel)
-        m = read_vtp(tmp_path / "out" / f"mesh{k}_{f:05d}.vtp")
-        np.testing.assert_allclose(m["points"], verts, rtol=0, atol=1e-15)
-        assert m["n_polys"] == len(t)
+        p = meshio.read(tmp_path / "out" / f"particles_{f:05d}.vtu")
+        np.testing.assert_array_equal(p.points, pos)
+        np.testing.assert_array_equal(p.point_data["radius"], [0.01, 0.012])
+        np.testing.assert_array_equal(p.point_data["velocity"], vel)
+        m = meshio.read(tmp_path / "out" / f"mesh{k}_{f:05d}.vtu")
+        np.testing.assert_allclose(m.points, verts, rtol=0, atol=1e-15)
+        assert len(m.cells[0].data) == len(t)
     # the particles and the mesh are separate parts of each time step (issue 18 item 6)
     assert {(e[1].split("_")[0], e[2]) for e in entries} == {("particles", 0), (f"mesh{k}", k + 1)}
     # a second directory lists only its own frames (issue 17)
     pvd2 = sim.write_vtk(tmp_path / "other")
-    assert [e[1] for e in read_pvd(pvd2)] == ["particles_00000.vtp", f"mesh{k}_00000.vtp"]
+    assert [e[1] for e in read_pvd(pvd2)] == ["particles_00000.vtu", f"mesh{k}_00000.vtu"]
     assert len(read_pvd(pvd)) == 6
 
 
