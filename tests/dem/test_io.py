@@ -226,3 +226,28 @@ def test_pvd(tmp_path):
     with pytest.raises(ValueError, match="entry 1 has a non-finite time"):
         write_pvd(f, [(0.0, "a.vtp"), (float("nan"), "b.vtp")])
     assert len(read_pvd(f)) == 3  # failed write left the old file intact
+
+
+# --------------------------------------------------------------------------- atomic writes
+
+
+def test_atomic_writes_replace_whole_files_or_leave_them(tmp_path):
+    from dem.io import atomic_path, write_text
+
+    f = tmp_path / "frame.vtu"
+    write_text(f, "old")
+    os.chmod(f, 0o640)
+    with pytest.raises(RuntimeError):
+        with atomic_path(f) as tmp:
+            assert tmp.parent == tmp_path and tmp.suffix == ".vtu" and tmp != f
+            tmp.write_text("half")
+            raise RuntimeError("the writer failed")
+    assert f.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["frame.vtu"]
+    with atomic_path(f) as tmp:
+        tmp.write_text("new")
+        assert f.read_text() == "old"  # a reader still sees the old file until the end
+    assert f.read_text() == "new" and (f.stat().st_mode & 0o777) == 0o640  # the old file's permissions
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frame.vtu"]
+    with pytest.raises(ValueError, match="directory .* does not exist"):
+        with atomic_path(tmp_path / "no" / "f.vtu"):
+            pass
