@@ -70,11 +70,11 @@ def _points(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _point_table(pts: pd.DataFrame, preset: str) -> list[str]:
-    def sd(v):
-        return f"{v:.2f}" if pd.notna(v) else "—"
+    def sd(v, digits=2):
+        return f"{v:.{digits}f}" if pd.notna(v) else "—"
 
     return [f"| `{preset}` | {r['loading_mode']} | {r['key']:.3f} | {int(r['n'])} | {r['loading_rate']:.1f} | "
-            f"{sd(r['loading_rate_sd'])} | {r['axial_velocity']:.3f} | {sd(r['axial_velocity_sd'])} | "
+            f"{sd(r['loading_rate_sd'])} | {r['axial_velocity']:.3f} | {sd(r['axial_velocity_sd'], 4)} | "
             f"{r['wall_time_s']:.0f} |" for _, r in pts.iterrows()]
 
 
