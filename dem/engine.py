@@ -424,7 +424,7 @@ def particle_forces(p, pl, active, w, wold, wnew, cpos, table, gravity, rolling_
 
 
 @njit(cache=True)
-def _rebuild(p, pl, bonds, act, skin, max_cells):
+def rebuild(p, pl, bonds, act, skin, max_cells):
     """A new pair list for the current positions and the active set ``act``
     (:class:`dem.state.ActiveSet`, which must match ``p.frozen``), carrying contact history and
     mapping bonds; returns it and the number of bonds lost to separation (see :func:`map_bonds`).
@@ -507,7 +507,7 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
             if not math.isfinite(dmax):
                 status = STATUS_NAN
                 break
-            pl, lost = _rebuild(p, pl, bonds, act, skin, max_cells)
+            pl, lost = rebuild(p, pl, bonds, act, skin, max_cells)
             rebuilds += 1
         more = s + 1 < nsteps
         pair_forces(p, pl, active, bonds, c.pos, table, rolling_model, dt, fsum, not more)

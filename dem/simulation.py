@@ -703,7 +703,7 @@ class Simulation:
             p, b = self._p, self._bonds
             self._act = neighbour.active_set(p.pos, p.radius, p.frozen, b.ptr, b.j, b.broken, self.skin,
                                              self._max_cells())
-            self._pl, _ = engine._rebuild(p, self._pl, b, self._act, self.skin, self._max_cells())
+            self._pl, _ = engine.rebuild(p, self._pl, b, self._act, self.skin, self._max_cells())
             self._need_rebuild = False
 
     def _stability_limits(self) -> np.ndarray:

@@ -48,7 +48,7 @@ import optuna
 import pandas as pd
 from scipy.stats import qmc
 
-from dem.calibration._common import check_range
+from dem.calibration import check_range
 from dem.coals import CoalModel, load_coal, save_coal
 from studies.cache import RunCache, atomic_write_text, code_version, run_key
 

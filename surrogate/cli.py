@@ -178,7 +178,7 @@ def _show(args: argparse.Namespace) -> int:
     from .gp import GPSurrogate
 
     model = GPSurrogate.load(args.model_dir)
-    print(model._describe())
+    print(model.describe())
     with pd.option_context("display.width", 160, "display.max_columns", 30, "display.float_format", "{:.4g}".format):
         print(model.summary().to_string())
         print()

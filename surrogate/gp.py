@@ -698,7 +698,8 @@ class GPSurrogate(BaseEstimator):
             rows.append(row)
         return pd.DataFrame(rows).set_index("output")
 
-    def _describe(self) -> str:
+    def describe(self) -> str:
+        """One line: the inputs with their bounds, the categories, the treatment and the fidelity."""
         inputs = ", ".join(f"{n} ∈ [{lo:g}, {hi:g}]" for n, (lo, hi) in self.bounds_.items())
         cats = ", ".join(f"{n} ∈ {list(v)}" for n, v in self.categories_.items()) or "none"
         fid = f"; fidelity {self.fidelity_[0]} ∈ {self.fidelity_[1]}" if self.fidelity_ else ""
@@ -710,7 +711,7 @@ class GPSurrogate(BaseEstimator):
         except Exception:
             return f"<pre>{html.escape(repr(self))} (not fitted)</pre>"
         return (
-            f"<b>GPSurrogate</b> <small>{html.escape(self._describe())}</small>"
+            f"<b>GPSurrogate</b> <small>{html.escape(self.describe())}</small>"
             f"{self.summary().to_html(float_format='{:.4g}'.format)}"
             f"<b>Validation</b> <small>(leave-one-{self.cv}-out, closed form)</small>"
             f"{self.validation_.to_html(float_format='{:.4g}'.format)}"

@@ -7,9 +7,10 @@
 
 Each writes a CSV table, a JSON summary and a PNG figure when given ``out``.
 """
+from ._common import check_range
 from .rebound import fit_exponential, realised_restitution, run_rebound
 from .repose import measure_repose_angle, run_repose
 from .sliding import run_sliding
 
 __all__ = ["run_rebound", "run_sliding", "run_repose", "measure_repose_angle", "fit_exponential",
-           "realised_restitution"]
+           "realised_restitution", "check_range"]

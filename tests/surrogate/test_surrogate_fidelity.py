@@ -63,7 +63,7 @@ def test_the_fidelity_terms_are_reported(forrester_fit):
     s = mf.summary()
     assert "fidelity_correlation[low]" in s.columns
     assert {"low", "high"} <= set(mf.validation.loc["y"].index)
-    assert "fidelity" in repr(mf._describe())
+    assert "fidelity" in repr(mf.describe())
 
 
 def _drum_fidelity_runs(low_truth, n_low=12, n_high=4, seed=0, noise=0.3):
