@@ -39,8 +39,13 @@ def cases(d: Path) -> dict[str, bytes]:
     }
 
 
+def _drumopt(f: Path) -> np.ndarray:
+    v, t = read_stl(f)
+    return v[t]
+
+
 def readers() -> dict:
-    out = {"drumopt": lambda f: read_stl(f)[0][read_stl(f)[1]]}
+    out = {"drumopt": _drumopt}
     try:
         from stl import mesh as npstl
 

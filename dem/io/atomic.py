@@ -21,7 +21,7 @@ __all__ = ["atomic_path", "atomic_write", "write_text", "write_json"]
 @contextlib.contextmanager
 def atomic_path(path: PathLike) -> Iterator[Path]:
     """A temporary path next to ``path`` (same suffix) for a writer that takes only a file
-    name (e.g. meshio); on success it is ``os.replace``-d onto ``path``.
+    name (e.g. meshio); on success it is flushed to disk and ``os.replace``-d onto ``path``.
 
     Readers never see a half-written file; on an exception the temporary file is removed
     and ``path`` is left untouched. The final file gets the existing file's permissions,
@@ -35,6 +35,11 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        fd = os.open(tmp, os.O_RDONLY)  # on disk before it replaces the old file, whoever wrote it
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         try:
             perm = path.stat().st_mode & 0o777
         except FileNotFoundError:
@@ -49,16 +54,14 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
 
 @contextlib.contextmanager
 def atomic_write(path: PathLike, mode: str = "wb") -> Iterator[IO]:
-    """Open a temporary file next to ``path`` (:func:`atomic_path`), flushed to disk and moved
-    onto ``path`` on success; on an exception ``path`` is left untouched."""
+    """Open a temporary file next to ``path`` (:func:`atomic_path`), closed, flushed to disk and
+    moved onto ``path`` on success; on an exception ``path`` is left untouched."""
     if "w" not in mode:
         raise ValueError(f"atomic_write: mode must be a write mode, got {mode!r}")
     with atomic_path(path) as tmp:
         kw = {} if "b" in mode else {"encoding": "utf-8", "newline": "\n"}
         with open(tmp, mode, **kw) as f:
             yield f
-            f.flush()
-            os.fsync(f.fileno())
 
 
 def write_text(path: PathLike, text: str, *, make_parents: bool = True) -> None:
