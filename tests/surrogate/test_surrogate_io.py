@@ -3,13 +3,11 @@ runs no code from the file (crafted pickles and archives are refused, nothing ex
 from __future__ import annotations
 
 import builtins
-import io
 import json
 import os
 import pickle
 import subprocess
 import sys
-import zipfile
 
 import numpy as np
 import pandas as pd
