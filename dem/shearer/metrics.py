@@ -275,8 +275,9 @@ def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, m
 
     Returns ``value``, ``interval``, ``steady``, ``window`` (s), ``batch_s``, ``n_batches``,
     ``p_trend_loading``, ``p_trend_outflow``, ``lag1_autocorrelation`` (of the batch rates; near
-    0 when the batches are long enough to be independent), ``n_fated`` and ``reason`` (why not
-    steady; "" if steady).
+    0 when the batches are long enough to be independent), ``batches`` (one ``[C_k, N_k]`` pair a
+    batch, so that the series can be examined afterwards, e.g. its autocorrelation at every lag),
+    ``n_fated`` and ``reason`` (why not steady; "" if steady).
     """
     from scipy import stats
 
@@ -289,7 +290,7 @@ def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, m
     out: dict[str, Any] = {"value": math.nan, "interval": [math.nan, math.nan], "steady": False,
                            "window": [start, start + max(m, 0) * b], "batch_s": b, "n_batches": m,
                            "p_trend_loading": math.nan, "p_trend_outflow": math.nan,
-                           "lag1_autocorrelation": math.nan, "n_fated": 0.0, "confidence": confidence,
+                           "lag1_autocorrelation": math.nan, "batches": [], "n_fated": 0.0, "confidence": confidence,
                            "alpha": alpha, "reason": ""}
     if m < 2:  # a value over the whole span, no interval
         inside = sel & (ft > start + 0.5 * sample_interval) & (ft <= end + 0.5 * sample_interval)
@@ -307,6 +308,7 @@ def steady_fate_rate(fate: np.ndarray, fate_time: np.ndarray, cut: np.ndarray, m
     N = np.bincount(k[ok], weights=ws, minlength=m)
     C = np.bincount(k[ok], weights=ws * conv, minlength=m)
     out["n_fated"] = float(N.sum())
+    out["batches"] = [[float(c), float(n)] for c, n in zip(C, N)]
     if N.sum() > 0:
         out["value"] = 100.0 * float(C.sum() / N.sum())
     if not np.all(N > 0):

@@ -233,6 +233,12 @@ def test_steady_fate_rate_flags_a_transient_and_a_trend():
     assert not r["steady"] and r["p_trend_loading"] < 0.05
     r = steady_fate_rate(fate, ft, np.ones(ft.size, bool), None, 4.0, 10.0, 0.5, 0.05)  # past it
     assert r["window"] == pytest.approx([4.0, 10.0]) and r["n_batches"] == 12
+    # the batch series is kept: its sums are the estimate's numerator and denominator
+    C, N = np.array(r["batches"]).T
+    in_window = (ft > 4.025) & (ft <= 10.025)
+    assert len(r["batches"]) == 12 and N.sum() == r["n_fated"] == in_window.sum()
+    assert 100.0 * C.sum() / N.sum() == pytest.approx(r["value"])
+    assert C.sum() == np.sum(in_window & (fate == CONVEYOR))
     h = 0.5 * (r["interval"][1] - r["interval"][0])
     assert abs(r["value"] - 60.0) < 2.0 * h  # within 2 half-widths (~99.9 % for t with 11 d.o.f.)
     # a loading rate that keeps rising: not steady, named
