@@ -22,7 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from scipy.stats import spearmanr  # noqa: E402
+from scipy.stats import pearsonr, spearmanr  # noqa: E402
 
 MODES = ("ejection", "pushing")
 
@@ -131,16 +131,21 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     print("\n".join(_point_table(pts_p, "paper") + (_point_table(pts_o, other_name) if pts_o is not None else [])))
     if pts_o is not None:
-        print(f"\n| mode | common Dg/Dy | Spearman ρ, {other_name} vs paper (loading rate) | (axial velocity) |")
+        # Spearman: does the order carry? Pearson: does the shape (a choke, say) carry? With
+        # three or four points and a flat segment inside the noise, the ranks of the flat part
+        # are noise and the Pearson r is the one to read.
+        print(f"\n| mode | common Dg/Dy | {other_name} vs paper, loading rate: Spearman ρ / Pearson r | "
+              "axial velocity: Spearman ρ / Pearson r |")
         print("|---|---|---|---|")
         for mode in MODES:
             p = pts_p[pts_p["loading_mode"] == mode]
             o = pts_o[pts_o["loading_mode"] == mode]
             both = p.merge(o, on="key", suffixes=("_p", "_o"))
             if len(both) >= 3:
-                r_lr = spearmanr(both["loading_rate_p"], both["loading_rate_o"]).statistic
-                r_av = spearmanr(both["axial_velocity_p"], both["axial_velocity_o"]).statistic
-                print(f"| {mode} | {', '.join(f'{k:.3f}' for k in both['key'])} | {r_lr:.2f} | {r_av:.2f} |")
+                r = [f(both[f"{v}_p"], both[f"{v}_o"]).statistic for v in ("loading_rate", "axial_velocity")
+                     for f in (spearmanr, pearsonr)]
+                print(f"| {mode} | {', '.join(f'{k:.3f}' for k in both['key'])} | {r[0]:.2f} / {r[1]:.2f} | "
+                      f"{r[2]:.2f} / {r[3]:.2f} |")
             else:
                 print(f"| {mode} | {len(both)} in common | — | — |")
 

@@ -445,10 +445,13 @@ PRESET_SCOPE: dict[str, str] = {
     "paper": ("full scale, the source study's model: the preset whose answers are design answers"),
     "lab": ("the source study's 1:2 test bench (Dy 0.42 m, 45 rpm, 1 m/min): it is not dynamically similar to "
             "the full-scale drum (Froude number 0.48 against 1.02); its answers are about the bench, not a "
-            "full-scale design"),
+            "full-scale design. Measured at α 15° (docs/shearer.md), its ejection loading rate had the full-scale "
+            "curve's shape in Dg/Dy (flat, then choking at 0.94) and its axial velocity the same trend; confirm "
+            "at `paper`"),
     "smoke": ("a 0.30 m test drum for tests and CI (Froude number 0.34 against 1.02 at full scale; a 4 s "
-              "cut, measured over its last 2 s): its trends have not been shown to carry to full scale; do "
-              "not read its recommendation as a design answer"),
+              "cut, measured over its last 2 s): measured at α 15° (docs/shearer.md), only its axial velocity's "
+              "trend in Dg/Dy carried to full scale, not its loading rate's; do not read its recommendation "
+              "as a design answer"),
 }
 
 
