@@ -187,12 +187,24 @@ def test_cli_run_writes_the_run_directory(cache, tmp_path, capsys):
     assert "drum.helical_angle" in capsys.readouterr().err
 
 
-@pytest.mark.slow
-def test_ejection_loads_more_than_pushing_at_the_same_drum(cache):
-    """The source study's headline (its Table 2: ejection loads ~20 points more than pushing):
-    on the smoke drum at Dg/Dy 0.5, α 15°, the steady fate-based loading rate in ejection lies
-    above pushing by more than both 95 % intervals' half-widths together (two 4-s runs)."""
+def test_a_smoke_run_in_each_mode_reaches_a_steady_cut_and_ejection_loads_more(cache):
+    """Issue #16's "Done when" for `smoke`, in the default suite: the default smoke run (4 s of
+    the fully engaged cut, Dg/Dy 0.5, α 15°, seed 0; ~1 min each on 2 threads) in each mode
+    passes the steadiness test, and its loading rate is the fate-based share over the steady
+    window (conveyor-fated cut coal over all fated cut coal, by count) with a 95 % interval
+    around it. And the source study's headline (its Table 2: ejection loads ~20 points more
+    than pushing): ejection lies above pushing by more than both intervals' half-widths
+    together. (These seeds were steady in 0.5.0's four-seed table, `docs/performance.md`.)"""
     ej, pu = (run_scenario({"preset": "smoke", "loading_mode": m, "seed": 0}) for m in ("ejection", "pushing"))
+    for s in (ej, pu):
+        assert s["status"] == "finished" and s["steady"] is True, (s["loading_mode"], s["steady_info"]["reason"])
+        start, end = s["steady_info"]["window"]  # whole batches from the window's start
+        assert start == pytest.approx(2.0) and 3.0 < end <= 4.0 + 1e-9
+        lo, hi = s["loading_rate_interval"]
+        assert lo <= s["loading_rate"] <= hi and hi - lo > 0
+        window = s["fate"]["window"]["count"]
+        assert sum(window.values()) == s["steady_info"]["n_fated"] > 0
+        assert s["loading_rate"] == pytest.approx(100.0 * window["conveyor"] / sum(window.values()), rel=1e-12)
     h = sum(0.5 * (s["loading_rate_interval"][1] - s["loading_rate_interval"][0]) for s in (ej, pu))
     assert ej["loading_rate"] - pu["loading_rate"] > h, (ej["loading_rate"], pu["loading_rate"], h)
 
