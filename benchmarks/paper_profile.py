@@ -11,8 +11,8 @@ the most free particles), times each engine kernel on its own, repeatedly:
 - ``Python``: the run's wall time less the time spent inside the engine's ``advance`` calls
   (sampling, fates, the crusher, the chain, waking the wall).
 
-The kernels' numbers are per step at the final state; the last column of the output puts
-them beside a measured ``advance`` step at the same state.
+The kernels' numbers are per step at the final state; ``advance_step_ms`` beside them is a
+measured fused step at the same state.
 
     python benchmarks/paper_profile.py --threads 2 --mode pushing --barrel-ratio 0.67 --seed 1 \
         --out benchmarks/results/paper_profile_DATE.json
@@ -44,7 +44,7 @@ def main() -> None:
     from dem import engine
     from dem.contact import ROLLING_MODELS
 
-    captured: dict = {"engine_s": 0.0, "advance_calls": 0}
+    captured: dict = {"engine_s": 0.0}
     build = R._build
 
     def capture(cfg, seed, attempt=0):
@@ -55,7 +55,6 @@ def main() -> None:
             t0 = time.perf_counter()
             inner(k)
             captured["engine_s"] += time.perf_counter() - t0
-            captured["advance_calls"] += 1
 
         sim._advance = timed
         captured["sim"] = sim
@@ -95,7 +94,7 @@ def main() -> None:
     sim.run(steps=a.calls)
     step = (time.perf_counter() - t) / a.calls
     rebuilds_per_step_end = (sim.n_rebuilds - reb0) / max(1, sim.steps - steps0)
-    rebuilds_per_step_run = summary["steps"] and (reb0 / summary["steps"])
+    rebuilds_per_step_run = reb0 / summary["steps"]
     per_step = {"pairs_ms": 1e3 * pairs, "walls_and_integration_ms": 1e3 * walls,
                 "of_which_meshes_ms": 1e3 * (walls - walls_nomesh),
                 "rebuild_ms_per_call": 1e3 * rebuild,

@@ -2,8 +2,9 @@
 minutes on 2 cores).
 
 Runs ``run_scenario`` in a fresh process per repeat with NUMBA_NUM_THREADS set, records the
-wall time of the whole run (build, the 10-s cut, metrics; the packing cached, the kernels
-compiled beforehand by a warm-up of the same process kind) and the run's own figures, and
+wall time of the whole run (build, the 10-s cut, metrics; the packing and the compiled
+kernels come from the on-disk caches, so run a `paper` run once beforehand) and the run's own
+figures, and
 writes them to JSON. The summaries of every thread count must agree to the last digit (the
 kernels do not depend on the thread count); the script says whether they did.
 
