@@ -11,6 +11,7 @@ A run that raises (or whose worker dies) is retried up to ``retries`` times with
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import os
 import socket
@@ -52,16 +53,20 @@ class Outcome:
     error: str = ""
     host: str = ""
     traceback: str = ""  # of the last failed attempt
+    cpu_time_s: float = math.nan  # of the last attempt, all the worker's threads [core-s]
 
     def to_dict(self) -> dict[str, Any]:
         return {"status": self.status, "outputs": self.outputs, "attempts": self.attempts,
-                "wall_time_s": self.wall_time_s, "error": self.error, "host": self.host,
-                "traceback": self.traceback}
+                "wall_time_s": self.wall_time_s, "cpu_time_s": self.cpu_time_s,
+                "error": self.error, "host": self.host, "traceback": self.traceback}
 
 
 def run_attempt(task: Task) -> dict[str, Any]:
-    """Evaluate one attempt of ``task`` (runs inside a worker); never raises."""
-    t0 = time.perf_counter()
+    """Evaluate one attempt of ``task`` (runs inside a worker); never raises. Its
+    ``cpu_time_s`` is the process's CPU time over the attempt, every thread counted: the run's
+    cost in core-seconds where the process runs one task at a time (serial and local
+    executors; a Dask worker that runs several tasks at once counts them all)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     host = f"{socket.gethostname()}:{os.getpid()}"
     try:
         ev = cached_evaluator(task.evaluator, task.preset, task.overrides, task.allow_python)
@@ -69,12 +74,12 @@ def run_attempt(task: Task) -> dict[str, Any]:
         if not isinstance(outputs, dict):
             raise TypeError(f"evaluator returned {type(outputs).__name__}, not a dict")
         return {"status": "ok", "outputs": outputs, "error": "", "host": host,
-                "wall_time_s": time.perf_counter() - t0}
+                "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0}
     except Exception as exc:  # a failed run, reported not raised
         return {"status": "failed", "outputs": {}, "host": host,
                 "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc(limit=8),
-                "wall_time_s": time.perf_counter() - t0}
+                "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0}
 
 
 def default_jobs() -> int:
@@ -106,13 +111,14 @@ class Executor(ABC):
         if result["status"] == "ok":
             return None, Outcome("ok", result["outputs"], task.attempt + 1,
                                  result["wall_time_s"], "; ".join(errors.pop(task.key, [])),
-                                 result.get("host", ""))
+                                 result.get("host", ""),
+                                 cpu_time_s=result.get("cpu_time_s", math.nan))
         errors.setdefault(task.key, []).append(f"attempt {task.attempt}: {result['error']}")
         if task.attempt < self.retries:
             return replace(task, attempt=task.attempt + 1), None
         return None, Outcome("failed", {}, task.attempt + 1, result.get("wall_time_s", 0.0),
                              "; ".join(errors.pop(task.key, [])), result.get("host", ""),
-                             result.get("traceback", ""))
+                             result.get("traceback", ""), result.get("cpu_time_s", math.nan))
 
 
 class SerialExecutor(Executor):

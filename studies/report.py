@@ -285,15 +285,16 @@ def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[st
              f"predicts at `{cfg.dem.preset}`, where every confirmation runs. Correlation: of each "
              f"level's predicted `{cfg.optimise.objective}` with `{cfg.dem.preset}`'s over the design "
              "space (1: the same trends up to scale and offset).", "",
-             "| preset | runs | stated cost per run [core-s] | stated cost [core-s] | measured wall time per run [s] | correlation |",
-             "|---|---|---|---|---|---|"]
+             "| preset | runs | stated cost per run [core-s] | stated cost [core-s] | measured CPU time per run [core-s] | measured wall time per run [s] | correlation |",
+             "|---|---|---|---|---|---|---|"]
     total = 0.0
     for f in cfg.fidelities:
         sub = runs[runs["preset"] == f.preset] if len(runs) and "preset" in runs else runs.iloc[0:0]
-        wall = float(sub["wall_time_s"].median()) if len(sub) and "wall_time_s" in sub else float("nan")
+        wall, cpu = (float(sub[col].median()) if len(sub) and col in sub else float("nan")
+                     for col in ("wall_time_s", "cpu_time_s"))
         c = corr.get(f.preset)
         total += len(sub) * f.cost
-        lines.append(f"| `{f.preset}` | {len(sub)} | {f.cost:g} | {len(sub) * f.cost:g} | {wall:.3g} | "
+        lines.append(f"| `{f.preset}` | {len(sub)} | {f.cost:g} | {len(sub) * f.cost:g} | {cpu:.3g} | {wall:.3g} | "
                      f"{'—' if c is None else f'{c:.2f}'} |")
     budget = (f" of the {cfg.optimise.budget_core_s:g} budgeted" if cfg.optimise.budget_core_s else "")
     lines += ["", f"Stated cost of all runs: {total:g} core-seconds{budget}."]

@@ -7,7 +7,7 @@
     run.json                where and how it ran (results/cache dirs, jobs, scheduler)
     state.json              progress (read by ``drumopt study status``)
     manifest.json           config hash, seeds, versions, host, counts
-    runs.csv                every DEM run: inputs, seed, status, attempts, wall time, metrics
+    runs.csv                every DEM run: inputs, seed, status, attempts, wall and CPU time, metrics
     surrogate/              the final fitted surrogate (GPSurrogate.save)
     recommendations.csv     per group: design, predicted mean ± std, confirmed mean ± std, agreement
     confirmations.csv       every confirmed candidate of every iteration
@@ -542,7 +542,8 @@ class StudyRunner:
         outputs = result.get("outputs") or {}
         row = {**s.meta(), **s.design, "seed": s.seed, "status": result["status"],
                "attempts": result.get("attempts", 1),
-               "wall_time_s": result.get("wall_time_s", math.nan)}
+               "wall_time_s": result.get("wall_time_s", math.nan),
+               "cpu_time_s": result.get("cpu_time_s", math.nan)}
         metrics = _flatten(outputs)
         for out in self.cfg.surrogate.outputs:  # surrogate outputs first, NaN when failed
             row[out] = metrics.pop(out, math.nan)

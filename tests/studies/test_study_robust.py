@@ -113,8 +113,8 @@ def test_corrupt_cache_entries_are_set_aside_and_redone(tmp_path: Path) -> None:
     for p in entries[:3]:
         assert str(p) in named
     assert len(list((out / "cache").glob("??/*.corrupt-*"))) == 3
-    pd.testing.assert_frame_equal(again.runs.drop(columns="wall_time_s"),
-                                  first.runs.drop(columns="wall_time_s"))
+    pd.testing.assert_frame_equal(again.runs.drop(columns=["wall_time_s", "cpu_time_s"]),
+                                  first.runs.drop(columns=["wall_time_s", "cpu_time_s"]))
 
 
 def test_torn_journal_line_is_repaired_on_every_resume(tmp_path: Path) -> None:

@@ -23,7 +23,7 @@ pytest.importorskip("surrogate", reason="the GP surrogate package is needed end 
 HERE = Path(__file__).parent
 REPO = HERE.parent.parent
 STUDY_DIR = Path(studies.__file__).parent
-VOLATILE = ["wall_time_s"]  # the only columns allowed to differ between equal studies
+VOLATILE = ["wall_time_s", "cpu_time_s"]  # the only columns allowed to differ between equal studies
 
 SMALL = {
     "study": {"name": "small", "seed": 11},
@@ -72,6 +72,9 @@ def test_ci_study_end_to_end(tmp_path: Path) -> None:
     assert {"run", "stage", "seed", "status", "attempts", "wall_time_s", "barrel_ratio",
             "helical_angle", "loading_mode", "loading_rate", "axial_velocity"} <= set(runs.columns)
     assert (runs["status"] == "ok").all() and runs["seed"].is_unique
+    # each run's cost as measured: its process's CPU time, at most all cores for its wall time
+    assert (runs["cpu_time_s"] >= 0).all()
+    assert (runs["cpu_time_s"] <= runs["wall_time_s"] * (os.cpu_count() or 1) + 0.05).all()
     recs = pd.read_csv(out / "recommendations.csv").set_index("group")
     # stated tolerance: within 0.05 of the known barrel ratio and 3° of the helical angle
     for mode in ("ejection", "pushing"):
