@@ -8,8 +8,12 @@ the most free particles), times each engine kernel on its own, repeatedly:
 - ``walls + integration``: :func:`dem.engine.particle_forces` (every wall style, gravity,
   the kick), and the same with the meshes left out, whose difference is the meshes' share;
 - ``rebuild``: :func:`dem.engine.rebuild` (the Verlet list), times the run's rebuilds per step;
-- ``Python``: the run's wall time less the time spent inside the engine's ``advance`` calls
-  (sampling, fates, the crusher, the chain, waking the wall).
+- ``Python``: the run's wall time less the time spent inside the engine's ``advance`` calls,
+  split (``python_parts_s``) into the samples (``_sample``: fates, zones, envelope, filling
+  rate), the chain, waking the wall (``wake`` and ``unfreeze``), the list rebuilds that
+  ``Simulation.run`` makes before its first step (``_prepare``: after every wake, crush or
+  chain park), the crusher's own handling of a stopped step (diagnosis, parking) and the
+  summary; ``rest`` is what none of these hold (the loop, ``run``'s argument checks).
 
 The kernels' numbers are per step at the final state; ``advance_step_ms`` beside them is a
 measured fused step at the same state.
@@ -45,7 +49,17 @@ def main() -> None:
     from dem.contact import ROLLING_MODELS
 
     captured: dict = {"engine_s": 0.0}
+    parts = {k: 0.0 for k in ("sample", "chain", "wake", "unfreeze", "prepare", "crusher", "summary")}
     build = R._build
+
+    def timer(fn, part):
+        def timed(*args, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kw)
+            finally:
+                parts[part] += time.perf_counter() - t0
+        return timed
 
     def capture(cfg, seed, attempt=0):
         sim, info = build(cfg, seed, attempt)
@@ -57,15 +71,26 @@ def main() -> None:
             captured["engine_s"] += time.perf_counter() - t0
 
         sim._advance = timed
+        sim._prepare = timer(sim._prepare, "prepare")
+        sim.unfreeze = timer(sim.unfreeze, "unfreeze")
         captured["sim"] = sim
         return sim, info
 
     R._build = capture
+    R._sample = timer(R._sample, "sample")
+    R._summary = timer(R._summary, "summary")
+    R._Chain.advance = timer(R._Chain.advance, "chain")
+    R._Crusher.advance = timer(R._Crusher.advance, "crusher")  # less the engine and prepare in it, below
+    R.coal_wall.wake = timer(R.coal_wall.wake, "wake")
     cfg = {"preset": a.preset, "loading_mode": a.mode, "barrel_ratio": a.barrel_ratio, "seed": a.seed}
     t0 = time.perf_counter()
     summary = R.run_scenario(cfg)
     run_wall = time.perf_counter() - t0
     sim = captured["sim"]
+    # every engine step and list rebuild of the run is made inside the crusher's advance
+    parts["crusher"] -= captured["engine_s"] + parts["prepare"]
+    python_s = run_wall - captured["engine_s"]
+    parts["rest"] = python_s - sum(parts.values())
 
     p, pl, act, bonds, c, table = sim._p, sim._pl, sim._act, sim._bonds, sim._c, sim._table
     ovl, disp2, fsum, scratch = sim._work_buffers()
@@ -101,7 +126,8 @@ def main() -> None:
                 "rebuild_ms_per_step": 1e3 * rebuild * rebuilds_per_step_run,
                 "advance_step_ms": 1e3 * step}
     out = {"config": cfg, "threads": a.threads, "run_wall_s": run_wall, "engine_s": captured["engine_s"],
-           "python_s": run_wall - captured["engine_s"], "steps": summary["steps"],
+           "python_s": python_s, "python_parts_s": parts,
+           "steps": summary["steps"],
            "rebuilds": reb0, "rebuilds_per_step_run": rebuilds_per_step_run,
            "rebuilds_per_step_end": rebuilds_per_step_end, "final_state_per_step": per_step,
            "n_particles": int(p.pos.shape[0]), "n_free_at_end": int(act.active.shape[0]),

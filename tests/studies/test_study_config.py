@@ -104,7 +104,8 @@ def test_toml_errors(tmp_path: Path) -> None:
         load_config(tmp_path / "missing.toml")
 
 
-@pytest.mark.parametrize("name", ["ci", "quickstart", "paper_barrel", "paper_sweep", "paper_sweep_cowl", "fidelity_dem"])
+@pytest.mark.parametrize("name", ["ci", "quickstart", "paper_barrel", "paper_sweep", "paper_sweep_cowl", "fidelity_dem",
+                                  "fidelity_dem_lab_only"])
 def test_shipped_studies_validate(name: str) -> None:
     cfg = load_config(STUDY_DIR / f"{name}.toml")
     assert cfg.study.name == name
