@@ -67,8 +67,10 @@ def main() -> None:
 
         def timed(k: int) -> None:
             t0 = time.perf_counter()
-            inner(k)
-            captured["engine_s"] += time.perf_counter() - t0
+            try:
+                inner(k)
+            finally:  # a chunk that a crush stops raises: its steps are engine time too
+                captured["engine_s"] += time.perf_counter() - t0
 
         sim._advance = timed
         sim._prepare = timer(sim._prepare, "prepare")

@@ -449,6 +449,17 @@ class Simulation:
             return float(self._skin_user)
         return 0.25 * float(self._p.radius.min()) if self.n_particles else 0.0
 
+    @skin.setter
+    def skin(self, value: float) -> None:
+        """Set the Verlet skin (m, > 0). A cost knob only: every pair within contact reach is
+        listed whatever its value (a larger skin rebuilds less often and lists more pairs that
+        do not touch, which add nothing); the list is rebuilt before the next step."""
+        if not (_is_real(value) and math.isfinite(value) and value > 0):
+            raise ValueError(f"skin must be a positive length in m (got {value!r})")
+        self._skin_user = float(value)
+        self._need_rebuild = True
+        self._wall_arrays = None  # the walls' search margins include the skin
+
     @property
     def rayleigh_time(self) -> float:
         """Smallest Rayleigh time over the particles (s)."""

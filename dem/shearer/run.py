@@ -43,6 +43,10 @@ from .scene import add_scene_to_simulation, build_scene
 __all__ = ["run_scenario", "scenario_config", "N_PACKINGS", "SUMMARY_KEYS"]
 
 N_PACKINGS = 4  # distinct wall packings: a run uses packing (seed mod N_PACKINGS)
+# Verlet skin over the smallest radius: a cost knob only (the same summary to the last digit
+# at 0.25, the engine's default, 0.5 and 1.0); 0.5 halves the list rebuilds for ~25 % more
+# listed pairs and runs a `paper` pushing cut 11 % faster than 0.25 (benchmarks/skin.py, docs/performance.md)
+SKIN_FACTOR = 0.5
 # top-level aliases a study may pass for drum values
 _ALIASES = {"barrel_ratio": "drum.barrel_ratio", "helical_angle": "drum.helical_angle"}
 SUMMARY_KEYS = ("loading_rate", "loading_rate_interval", "steady", "steady_info", "loading_rate_mass",
@@ -136,6 +140,7 @@ def _build(cfg: ShearerConfig, seed: int, attempt: int = 0):
     sim.add_plane(point=(0.0, hi[1], 0.0), normal=(0.0, -1.0, 0.0), material="coal", name="seam back")
     roof = hi[2] + 6.0 * float(pk.radii[keep].max())
     sim.add_plane(point=(0.0, 0.0, roof), normal=(0.0, 0.0, -1.0), material="steel", name="roof")
+    sim.skin = SKIN_FACTOR * float(sim.radii.min())
     info = {"coal": {"model": coal.name, "shape": coal.shape, "rolling_model": coal.rolling_model,
                      "coal_coal": dataclasses.asdict(coal.coal_coal), "coal_steel": dataclasses.asdict(coal.coal_steel),
                      "repose_angle_deg": coal.calibration.get("angle_deg")},

@@ -240,3 +240,28 @@ def test_bond_to_held_particle_stretched_out_of_reach_is_lost():
     sim.run(steps=500)  # 5 mm: beyond the 2.5 mm skin
     assert sim.bonds["broken"].tolist() == [2]
     assert np.array_equal(sim.positions[0], pos[0])
+
+
+def test_the_skin_is_a_cost_knob_only():
+    """A larger Verlet skin rebuilds the list less often and lists more pairs that do not
+    touch; the motion is the same to the last bit (the shaken, breaking bonded block, half
+    held, with an unfreeze mid-run). Bonds here break by strength, before their pair could
+    leave the list: a bond stretched out of the list's reach is lost, and that reach does
+    depend on the skin (test_bond_to_held_particle_stretched_out_of_reach_is_lost)."""
+    pos, vel, frozen = _near_case()
+    out = []
+    for skin in (0.25 * R, 0.8 * R):
+        sim = _sim(pos, frozen, vel)
+        sim.skin = skin
+        sim.run(steps=600)
+        sim.unfreeze(frozen[:5])
+        sim.run(steps=600)
+        out.append(sim)
+    a, b = out
+    assert a.n_bonds < 240  # bonds broke
+    assert a.n_rebuilds > b.n_rebuilds  # (rebuilds in the steps; the unfreeze forces one in both)
+    for name in ("positions", "velocities", "angular_velocities", "forces"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert np.array_equal(a.bonds["broken"], b.bonds["broken"])
+    with pytest.raises(ValueError, match="skin must be a positive length in m"):
+        a.skin = 0.0
