@@ -45,7 +45,8 @@ __all__ = ["run_scenario", "scenario_config", "N_PACKINGS", "SUMMARY_KEYS"]
 N_PACKINGS = 4  # distinct wall packings: a run uses packing (seed mod N_PACKINGS)
 # Verlet skin over the smallest radius: a cost knob only (the same summary to the last digit
 # at 0.25, the engine's default, 0.5 and 1.0); 0.5 halves the list rebuilds for ~25 % more
-# listed pairs and runs a `paper` pushing cut 11 % faster than 0.25 (benchmarks/skin.py, docs/performance.md)
+# listed pairs: a `paper` pushing cut's first 4 s run 11 % faster than at 0.25, the whole 10 s
+# ~6 % (benchmarks/skin.py, docs/performance.md)
 SKIN_FACTOR = 0.5
 # top-level aliases a study may pass for drum values
 _ALIASES = {"barrel_ratio": "drum.barrel_ratio", "helical_angle": "drum.helical_angle"}
