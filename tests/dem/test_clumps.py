@@ -433,3 +433,28 @@ def test_bond_time_step_of_bonded_clumps_bounds_their_rotation():
         ke.append(sim.kinetic_energy)
     assert sim.n_bonds == nb
     assert max(ke) <= e0 * (1 + 1e-3) and min(ke) < e0  # energy moves into the bond and back, never grows
+
+
+def test_the_skin_does_not_change_colliding_clumps():
+    """Eight tilted pyramids dropped in a heap onto a plane, colliding with one another: a
+    skin of 0.8 r lists more pairs and rebuilds less often than 0.25 r, and the motion is the
+    same to the last bit (the skin is a cost knob only; tests/dem/test_frozen.py has the
+    bonded case)."""
+    rng = np.random.default_rng(3)
+    pos = np.array([[x, y, 0.04 + 0.045 * k] for k, (x, y) in enumerate(rng.uniform(-0.01, 0.01, (8, 2)))])
+    q = rng.normal(size=(8, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    out = []
+    for factor in (0.25, 0.8):
+        sim = _soft(Simulation())
+        sim.add_clumps(pos, "pyramid", material="soft", orientations=q)
+        sim.add_plane()
+        sim.skin = factor * float(sim.radii.min())
+        touching = []
+        sim.run(duration=0.35, callback=lambda s: touching.append(s.n_contacts), every=100)
+        out.append((sim, touching))
+    (a, ta), (b, tb) = out
+    assert a.n_rebuilds > b.n_rebuilds
+    assert ta == tb and max(ta) >= 2  # they hit each other (member pairs in contact: up to 3 at once)
+    for name in ("clump_positions", "clump_orientations", "clump_velocities", "forces"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
