@@ -53,6 +53,13 @@ def _is_real(x) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
+def _checked_skin(value) -> float:
+    """The Verlet skin ``value`` as a float (m), or a clear error: it must be real, finite, > 0."""
+    if not (_is_real(value) and math.isfinite(value) and value > 0):
+        raise ValueError(f"skin must be a positive length in m (got {value!r})")
+    return float(value)
+
+
 def _is_count(x) -> bool:
     """A non-negative whole number (int, or a float with no fraction; a bool is not one)."""
     return _is_real(x) and math.isfinite(x) and x >= 0 and float(x).is_integer()
@@ -94,8 +101,6 @@ class Simulation:
             raise ValueError(f"dt_fraction must lie in (0, 1] (got {dt_fraction!r})")
         if rolling_model not in ROLLING_MODELS:
             raise ValueError(f"rolling_model must be one of {sorted(ROLLING_MODELS)} (got {rolling_model!r})")
-        if skin is not None and not (skin > 0):
-            raise ValueError(f"skin must be a positive length in m (got {skin!r})")
         if not (0.0 < overlap_limit < 1.0):
             raise ValueError(f"overlap_limit must lie in (0, 1) (got {overlap_limit!r})")
         self._dt_user = dt
@@ -103,7 +108,7 @@ class Simulation:
         self.rolling_model = rolling_model
         self.seed = int(seed)
         self.rng = np.random.default_rng(seed)
-        self._skin_user = skin
+        self._skin_user = None if skin is None else _checked_skin(skin)
         self.overlap_limit = float(overlap_limit)
         if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 0):
             raise ValueError(f"max_speed must be a positive speed in m/s (got {max_speed!r})")
@@ -454,9 +459,7 @@ class Simulation:
         """Set the Verlet skin (m, > 0). A cost knob only: every pair within contact reach is
         listed whatever its value (a larger skin rebuilds less often and lists more pairs that
         do not touch, which add nothing); the list is rebuilt before the next step."""
-        if not (_is_real(value) and math.isfinite(value) and value > 0):
-            raise ValueError(f"skin must be a positive length in m (got {value!r})")
-        self._skin_user = float(value)
+        self._skin_user = _checked_skin(value)
         self._need_rebuild = True
         self._wall_arrays = None  # the walls' search margins include the skin
 
