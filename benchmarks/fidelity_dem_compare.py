@@ -29,8 +29,7 @@ MODES = ["ejection", "pushing"]
 LO, HI = 0.33, 0.90  # the studies' barrel_ratio range
 
 
-def _lab_runs(d: Path) -> pd.DataFrame:
-    runs = pd.read_csv(d / "runs.csv")
+def _lab_runs(runs: pd.DataFrame) -> pd.DataFrame:
     runs = runs[runs["status"] == "ok"]
     if "preset" in runs:
         runs = runs[runs["preset"] == "lab"]
@@ -42,7 +41,8 @@ def main() -> None:
     ap.add_argument("dirs", type=Path, nargs="+", help="results directories, the two-fidelity study first")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    lab = pd.concat([_lab_runs(d) for d in a.dirs], ignore_index=True)
+    all_runs = {d: pd.read_csv(d / "runs.csv") for d in a.dirs}
+    lab = pd.concat([_lab_runs(r) for r in all_runs.values()], ignore_index=True)
     ref = GPSurrogate(inputs={"barrel_ratio": (LO, HI)}, categorical={"loading_mode": MODES},
                       outputs=["loading_rate"], seed=0).fit(lab)
     grid = pd.DataFrame([{"barrel_ratio": r, "loading_mode": m, "helical_angle": 15.0}
@@ -51,14 +51,13 @@ def main() -> None:
     grid["mean"], grid["std"] = pg["loading_rate_mean"].to_numpy(), pg["loading_rate_std"].to_numpy()
     best = {m: grid[grid["loading_mode"] == m].sort_values("mean").iloc[-1] for m in MODES}
     out = {"reference": {"n_lab_runs": int(len(lab)),
-                         "q2_loo": {m: float(ref.validation().loc[("loading_rate", m), "q2"]) for m in MODES},
+                         "q2_loo": {m: float(ref.validation.loc[("loading_rate", m), "q2"]) for m in MODES},
                          "noise_std": float(ref.noise_std_["loading_rate"]),
                          "optimum": {m: {"barrel_ratio": float(best[m]["barrel_ratio"]),
                                          "loading_rate": float(best[m]["mean"]), "std": float(best[m]["std"])}
                                      for m in MODES}},
            "studies": {}}
-    for d in a.dirs:
-        runs = pd.read_csv(d / "runs.csv")
+    for d, runs in all_runs.items():
         presets = runs["preset"] if "preset" in runs else pd.Series(["lab"] * len(runs))
         # a run's build includes settling its wall packing the first time a machine needs it
         # (cached after: the second study reuses the first one's), so the cost is also given

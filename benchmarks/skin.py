@@ -72,10 +72,9 @@ def main() -> None:
                   f"loading rate {r['summary']['loading_rate']!r}", flush=True)
     ref = runs[0]["summary"]
     by = {f: [r for r in runs if r["factor"] == f] for f in a.factors}
-    base = statistics.median(r["run_s"] for r in by[a.factors[0]])
-    table = {str(f): {"median_run_s": statistics.median(r["run_s"] for r in rs),
-                      "ratio_to_first": statistics.median(r["run_s"] for r in rs) / base,
-                      "steps_per_s": rs[0]["steps"] / statistics.median(r["run_s"] for r in rs),
+    median = {f: statistics.median(r["run_s"] for r in rs) for f, rs in by.items()}
+    table = {str(f): {"median_run_s": median[f], "ratio_to_first": median[f] / median[a.factors[0]],
+                      "steps_per_s": rs[0]["steps"] / median[f],
                       "rebuilds": rs[0]["rebuilds"], "pairs_at_end": rs[0]["pairs_at_end"]}
              for f, rs in by.items()}
     result = {"config": cfg, "threads": a.threads, "repeats": a.repeats, "cpus": os.cpu_count(),
