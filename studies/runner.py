@@ -60,11 +60,14 @@ from studies.lock import LOCK_FILE, StudyLock
 from studies.results import SURROGATE_DIR, read_state
 
 __all__ = ["RunSpec", "StudyRunner", "run_study", "resume_study", "read_state",
-           "SurrogateFactory", "default_surrogate_factory", "RUN_COLUMNS", "StudyMismatch",
-           "StudyFailed"]
+           "SurrogateFactory", "default_surrogate_factory", "RUN_COLUMNS", "TIMING_COLUMNS",
+           "StudyMismatch", "StudyFailed"]
 
 SurrogateFactory = Callable[[StudyConfig], Any]
 RUN_COLUMNS = ["run", "stage", "iteration", "group", "point", "replicate"]
+# runs.csv columns that measure the host, not the study: the only ones that may differ between
+# two runs of the same study with the same seed (s; cpu_time_s counts every thread of the worker)
+TIMING_COLUMNS = ("wall_time_s", "cpu_time_s")
 
 
 class StudyMismatch(ValueError):

@@ -20,7 +20,7 @@ import pytest
 from studies.cache import CorruptFileWarning
 from studies.config import parse_config
 from studies.lock import LOCK_FILE, StudyLocked
-from studies.runner import GROUP_FAILED, StudyRunner, resume_study, run_study
+from studies.runner import GROUP_FAILED, TIMING_COLUMNS, StudyRunner, resume_study, run_study
 
 HERE = Path(__file__).parent
 REPO = HERE.parent.parent
@@ -113,8 +113,8 @@ def test_corrupt_cache_entries_are_set_aside_and_redone(tmp_path: Path) -> None:
     for p in entries[:3]:
         assert str(p) in named
     assert len(list((out / "cache").glob("??/*.corrupt-*"))) == 3
-    pd.testing.assert_frame_equal(again.runs.drop(columns=["wall_time_s", "cpu_time_s"]),
-                                  first.runs.drop(columns=["wall_time_s", "cpu_time_s"]))
+    pd.testing.assert_frame_equal(again.runs.drop(columns=list(TIMING_COLUMNS)),
+                                  first.runs.drop(columns=list(TIMING_COLUMNS)))
 
 
 def test_torn_journal_line_is_repaired_on_every_resume(tmp_path: Path) -> None:

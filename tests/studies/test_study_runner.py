@@ -16,14 +16,13 @@ import studies
 from studies.cli import main as drumopt
 from studies.config import parse_config
 from studies.evaluators import BumpEvaluator
-from studies.runner import StudyMismatch, run_study, resume_study
+from studies.runner import TIMING_COLUMNS, StudyMismatch, run_study, resume_study
 
 pytest.importorskip("surrogate", reason="the GP surrogate package is needed end to end")
 
 HERE = Path(__file__).parent
 REPO = HERE.parent.parent
 STUDY_DIR = Path(studies.__file__).parent
-VOLATILE = ["wall_time_s", "cpu_time_s"]  # the only columns allowed to differ between equal studies
 
 SMALL = {
     "study": {"name": "small", "seed": 11},
@@ -51,7 +50,7 @@ def small(**patch) -> dict:  # noqa: ANN003
 
 
 def table(out: Path) -> pd.DataFrame:
-    return pd.read_csv(out / "runs.csv").drop(columns=VOLATILE)
+    return pd.read_csv(out / "runs.csv").drop(columns=list(TIMING_COLUMNS))
 
 
 # --------------------------------------------------------------------------- the shipped CI study
