@@ -8,12 +8,10 @@ run on a quiet host in the same invocation, in three conditions on ``--threads``
 - ``beside``: a second, long-running copy of the same code on the same case (two DEM runs
   at once).
 
-Codes (``--codes``): ``drumopt`` with ``thread_policy="fixed"`` (numba's OpenMP layer with
-libgomp's default wait: spin 300,000 iterations at a barrier, then sleep),
-``drumopt-adaptive`` (``thread_policy="adaptive"``: the thread count its measured step time
-shows fastest, :mod:`dem.threads`), ``drumopt-short-spin`` (``GOMP_SPINCOUNT=1000``, the wait
-policy a loaded host is said to favour; measured 2026-12-20 and not adopted, not run by
-default), and LIGGGHTS on ``--threads`` MPI processes. Each timed run is a fresh process that
+Codes: ``drumopt`` as shipped (numba's OpenMP layer with libgomp's default wait: spin
+300,000 iterations at a barrier, then sleep), ``drumopt-short-spin`` (``GOMP_SPINCOUNT=1000``,
+the wait policy a loaded host is said to favour), and LIGGGHTS on ``--threads`` MPI
+processes. Each timed run is a fresh process that
 builds the settle case of benchmarks/settle/ (18,252 spheres), runs ``--nsettle`` steps and
 then times ``--nsteps`` steps; the codes and conditions are interleaved within each repeat.
 Reported: median seconds per condition, the slowdown (condition / quiet), its spread over
@@ -21,7 +19,7 @@ repeats (max/min), and the fair share (how much slower a run is when it gets onl
 of the cores: 2x in both loaded conditions when ``--threads`` equals the core count).
 
     python benchmarks/load.py [--threads 2] [--repeats 3] [--nsettle 2000] [--nsteps 3000]
-                              [--codes drumopt drumopt-adaptive liggghts] [--no-liggghts] [--json FILE]
+                              [--no-liggghts] [--json FILE]
 """
 from __future__ import annotations
 
@@ -41,13 +39,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 SHORT_SPIN = "1000"
-CODES = ("drumopt", "drumopt-adaptive", "drumopt-short-spin", "liggghts")
-DEFAULT_CODES = ("drumopt", "drumopt-adaptive", "liggghts")
+CODES = ("drumopt", "drumopt-short-spin", "liggghts")
 CONDITIONS = ("quiet", "busy", "beside")
 BUSY = "import time\nwhile True:\n    pass\n"
 
 
-def worker(threads: int, nsettle: int, nsteps: int, policy: str) -> None:
+def worker(threads: int, nsettle: int, nsteps: int) -> None:
     """In a fresh process: build and settle the case, say 'ready', time ``nsteps`` steps."""
     import numba
 
@@ -55,14 +52,11 @@ def worker(threads: int, nsettle: int, nsteps: int, policy: str) -> None:
 
     numba.set_num_threads(threads)
     sim = build_simulation()
-    sim.thread_policy = policy
     sim.run(steps=nsettle)
     print("ready", flush=True)
     t0 = time.perf_counter()
     sim.run(steps=nsteps)
-    gov = sim.thread_governor
-    print(json.dumps({"loop_time_s": time.perf_counter() - t0,
-                      "governor": None if gov is None else gov.summary()}), flush=True)
+    print(json.dumps({"loop_time_s": time.perf_counter() - t0}), flush=True)
 
 
 def _env(code: str) -> dict:
@@ -84,8 +78,7 @@ def _start(code: str, threads: int, nsettle: int, nsteps: int) -> subprocess.Pop
         return subprocess.Popen(cmd, cwd=wd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--threads", str(threads),
-           "--nsettle", str(nsettle), "--nsteps", str(nsteps),
-           "--policy", "adaptive" if code == "drumopt-adaptive" else "fixed"]
+           "--nsettle", str(nsettle), "--nsteps", str(nsteps)]
     return subprocess.Popen(cmd, env=_env(code), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             stdin=subprocess.DEVNULL, start_new_session=True)
 
@@ -108,9 +101,8 @@ def _wait_ready(p: subprocess.Popen, code: str) -> None:
     raise RuntimeError(f"background {code} run ended before it was ready (exit {p.wait()})")
 
 
-def timed_run(code: str, threads: int, nsettle: int, nsteps: int) -> dict:
-    """``loop_time_s``, seconds for the timed ``nsteps`` of one fresh run of ``code``, and for
-    drumopt ``governor``: the adaptive policy's summary at the end (None when fixed)."""
+def timed_run(code: str, threads: int, nsettle: int, nsteps: int) -> float:
+    """Seconds for the timed ``nsteps`` of one fresh run of ``code``."""
     p = _start(code, threads, nsettle, nsteps)
     out, _ = p.communicate()
     if p.returncode != 0:
@@ -118,11 +110,11 @@ def timed_run(code: str, threads: int, nsettle: int, nsteps: int) -> dict:
     if code == "liggghts":
         from liggghts import parse_liggghts_output
 
-        return {"loop_time_s": float(parse_liggghts_output(out)["loop_time_s"]), "governor": None}
-    return json.loads(out.strip().splitlines()[-1])
+        return float(parse_liggghts_output(out)["loop_time_s"])
+    return float(json.loads(out.strip().splitlines()[-1])["loop_time_s"])
 
 
-def measure(code: str, condition: str, threads: int, nsettle: int, nsteps: int) -> dict:
+def measure(code: str, condition: str, threads: int, nsettle: int, nsteps: int) -> float:
     """One timed run of ``code`` under ``condition``."""
     background: list[subprocess.Popen] = []
     try:
@@ -160,41 +152,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--nsettle", type=int, default=2000, help="steps before the timed part")
     ap.add_argument("--nsteps", type=int, default=3000, help="timed steps")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--codes", nargs="+", choices=CODES, default=list(DEFAULT_CODES))
     ap.add_argument("--no-liggghts", action="store_true")
-    ap.add_argument("--policy", choices=("fixed", "adaptive"), default="fixed", help=argparse.SUPPRESS)
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.threads < 1 or a.nsteps < 1 or a.nsettle < 0 or a.repeats < 1:
         ap.error("--threads, --nsteps and --repeats must be >= 1, --nsettle >= 0")
     if a.worker:
-        worker(a.threads, a.nsettle, a.nsteps, a.policy)
+        worker(a.threads, a.nsettle, a.nsteps)
         return 0
     from liggghts import liggghts_available
 
     # a SIGTERM unwinds like Ctrl-C, so that measure() kills its background processes
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-    codes = [c for c in a.codes if c != "liggghts" or (not a.no_liggghts and liggghts_available())]
+    codes = [c for c in CODES if c != "liggghts" or (not a.no_liggghts and liggghts_available())]
     timed_run("drumopt", 1, 2, 2)  # compile (or load the cache) outside the timings
     times = {c: {k: [] for k in CONDITIONS} for c in codes}
-    governors = {c: {k: [] for k in CONDITIONS} for c in codes if c.startswith("drumopt")}
     for r in range(a.repeats):
         for cond in CONDITIONS:
             for code in codes:
-                got = measure(code, cond, a.threads, a.nsettle, a.nsteps)
-                t = float(got["loop_time_s"])
+                t = measure(code, cond, a.threads, a.nsettle, a.nsteps)
                 times[code][cond].append(t)
-                gov = got.get("governor")
-                if code in governors:
-                    governors[code][cond].append(gov)
-                note = "" if not gov else (f"  (ends on {gov['threads']} thread(s); steps by count "
-                                          f"{gov['steps']}, {gov['probes']} probes, {gov['switches']} switches)")
-                print(f"repeat {r + 1}: {code:18s} {cond:7s} {t:7.2f} s{note}", flush=True)
+                print(f"repeat {r + 1}: {code:18s} {cond:7s} {t:7.2f} s", flush=True)
     res = summarise(times, a.threads)
-    for code, by_cond in governors.items():
-        for cond, g in by_cond.items():
-            res[code][cond]["governor"] = g
     print(f"\n{a.threads} thread(s) per run on {os.cpu_count()} cores, {a.nsteps} timed steps, "
           f"median of {a.repeats}; slowdown = condition / quiet (spread = max/min over repeats)")
     for code, by_cond in res.items():

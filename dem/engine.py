@@ -465,14 +465,9 @@ def _max_at(a, idx):
 
 
 @njit(cache=True)
-def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_model, dt, t0, step0, skin, max_cells,
+def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_model, dt, t0, skin, max_cells,
             limits, need_forces, ovl, disp2, fsum, scratch):
-    """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s), steps ``step0 + 1`` to
-    ``step0 + nsteps`` counted from time ``t0`` (step ``m`` ends at ``t0 + m dt``).
-
-    ``step0`` lets a caller split one run of steps into several calls with the same numbers:
-    a call ends each particle at a full step and the next starts it with the same half kick and
-    drift that the fused step would, and the time of a step depends on its count only.
+    """Run up to ``nsteps`` velocity-Verlet steps of size ``dt`` (s) from time ``t0``.
 
     Returns ``(status, steps_done, t, pl, wa, wb, rebuilds)``: ``status`` is STATUS_OK, STATUS_NAN or
     STATUS_UNSTABLE (a particle beyond one of ``limits``, checked every step; see
@@ -485,7 +480,7 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
     ``fsum`` (N, 7) and ``scratch`` (N·MAX_MESH_CANDIDATES, 8, or (1, 8) without meshes) are
     work buffers, kept by the caller so a short call allocates nothing.
     """
-    t = t0 + step0 * dt
+    t = t0
     status = STATUS_OK
     clumps = c.mass.shape[0] > 0
     active = act.active
@@ -507,7 +502,7 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
             clump_update(c, p, gravity, dt, False, False, True, disp2)
             dmax = _max_at(disp2, active)
     for s in range(nsteps):
-        t = t0 + (step0 + s + 1) * dt
+        t = t0 + (s + 1) * dt
         if dmax > half_skin2:
             if not math.isfinite(dmax):
                 status = STATUS_NAN

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import numbers
 import os
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,6 @@ from .clumps import DEFAULT_SCALE, place_clumps, quat_mul, quat_to_matrix, resol
 from .contact import ROLLING_MODELS
 from .geometry.mesh import MeshTopology
 from .materials import Interaction, Material, MaterialTable, rayleigh_time
-from .threads import ThreadGovernor
 from . import bonds as bondlib
 from .state import (Bonds, ClumpArrays, ParticleArrays, append_clumps, append_particles, empty_bonds, empty_clumps,
                     empty_pair_list, empty_particles, empty_wall_slots, grow_wall_slots)
@@ -29,7 +27,6 @@ from .walls import Cylinder, Mesh, Motion, Plane, kernel_ids, pack_walls, unit3,
 from .walls import mesh as mesh_style
 
 
-THREAD_POLICIES = ("fixed", "adaptive")
 SMALL_SYSTEM = neighbour.MIN_PARALLEL_FREE  # free particles below which a run uses one thread (2000)
 
 
@@ -91,17 +88,13 @@ class Simulation:
     ``max_speed`` (m/s; default 10 × the fastest speed the set-up can explain: initial
     particle speeds, wall surface speeds, free fall over the system size, at least 1 m/s), or
     leaves ``domain`` ((lo, hi) corners, m; default the initial extent of particles and
-    meshes grown by ten times its size). ``thread_policy`` ``"fixed"`` (numba's thread count)
-    or ``"adaptive"`` (the count the measured step time shows fastest on a loaded host; see
-    :attr:`thread_policy`).
+    meshes grown by ten times its size).
     """
 
     def __init__(self, gravity=(0.0, 0.0, -9.81), dt: float | None = None, dt_fraction: float = 0.2,
                  rolling_model: str = "epsd2", seed: int = 0, skin: float | None = None,
-                 overlap_limit: float = 0.3, max_speed: float | None = None, domain=None,
-                 thread_policy: str = "fixed") -> None:
+                 overlap_limit: float = 0.3, max_speed: float | None = None, domain=None) -> None:
         self.gravity = vec3(gravity, "gravity")
-        self.thread_policy = thread_policy  # validated by the setter
         if dt is not None and not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive time step in s (got {dt!r})")
         if not (0.0 < dt_fraction <= 1.0):
@@ -126,7 +119,6 @@ class Simulation:
                 raise ValueError(f"domain must be (lo, hi) with lo < hi in every axis (got {domain!r})")
             domain = (lo, hi)
         self._domain_user = domain
-        self._governor: ThreadGovernor | None = None
         self._limits: np.ndarray | None = None
         self.materials = MaterialTable()
         self.walls: list[Plane | Cylinder | Mesh] = []
@@ -470,30 +462,6 @@ class Simulation:
         self._skin_user = _checked_skin(value)
         self._need_rebuild = True
         self._wall_arrays = None  # the walls' search margins include the skin
-
-    @property
-    def thread_policy(self) -> str:
-        """How many numba threads a run uses: ``"fixed"``, numba's count
-        (``numba.set_num_threads``, ``NUMBA_NUM_THREADS``); ``"adaptive"``, the count up to
-        numba's that its measured time per step shows fastest, re-measured as the host's load
-        changes (:mod:`dem.threads`). A cost knob only: the kernels give the same numbers on
-        any thread count, and the governor's slices of a call the numbers of one call. A system
-        with clumps is not sliced: it changes its count between calls of :meth:`run`'s chunks
-        (``every``, or 2,000 steps with ``progress``). Either way a system of fewer than
-        ``SMALL_SYSTEM`` free particles runs on one thread."""
-        return self._thread_policy
-
-    @thread_policy.setter
-    def thread_policy(self, value: str) -> None:
-        if value not in THREAD_POLICIES:
-            raise ValueError(f"thread_policy must be one of {list(THREAD_POLICIES)} (got {value!r})")
-        self._thread_policy = value
-
-    @property
-    def thread_governor(self) -> ThreadGovernor | None:
-        """The adaptive policy's governor (its choices, steps and seconds per thread count), or
-        None before an adaptive run of a system large enough to use several threads."""
-        return self._governor
 
     @property
     def rayleigh_time(self) -> float:
@@ -845,45 +813,21 @@ class Simulation:
         return work
 
     def _advance(self, k: int) -> None:
-        """Advance ``k`` steps (0: only compute the forces at the current state)."""
+        a, b = self._slots
+        ovl, disp2, fsum, scratch = self._work_buffers()
         # a parallel region costs a few µs and far more when the cores are shared: small
         # systems (counted in free particles: the kernels skip the frozen ones) run on one
         # thread (same numbers: the kernels do not depend on threads)
         threads = numba.get_num_threads()
-        small = self._act.active.shape[0] < SMALL_SYSTEM
+        if self._act.active.shape[0] < SMALL_SYSTEM:
+            numba.set_num_threads(1)
         try:
-            if self.thread_policy == "fixed" or small or threads == 1 or k == 0:
-                if small:
-                    numba.set_num_threads(1)
-                self._advance_from(k, self._time, 0)
-                return
-            gov = self._governor
-            if gov is None or gov.top != threads:
-                gov = self._governor = ThreadGovernor(threads)
-            # slices of one call give the same numbers as one call (engine.advance's step0), but
-            # for clumps: their fused kick adds both half kicks at once, so a clump system changes
-            # its thread count only between calls (Simulation.run's chunks: `every`, progress)
-            split = self._c.mass.shape[0] == 0
-            t0, done = self._time, 0
-            while done < k:
-                n, m = gov.next_slice(k - done)
-                m = m if split else k - done
-                numba.set_num_threads(n)
-                start = time.perf_counter()
-                self._advance_from(m, t0, done)
-                gov.record(n, m, time.perf_counter() - start)
-                done += m
+            status, done, t, pl, a, b, rebuilds = engine.advance(
+                k, self._p, self._pl, self._act, self._bonds, self._c, self._wall_arrays, a, b, self._table, self.gravity,
+                ROLLING_MODELS[self.rolling_model], self.dt, self._time, self.skin, self._max_cells(),
+                self._limits, self._need_forces, ovl, disp2, fsum, scratch)
         finally:
             numba.set_num_threads(threads)
-
-    def _advance_from(self, k: int, t0: float, step0: int) -> None:
-        """Steps ``step0 + 1`` to ``step0 + k`` counted from time ``t0`` (s): one engine call."""
-        a, b = self._slots
-        ovl, disp2, fsum, scratch = self._work_buffers()
-        status, done, t, pl, a, b, rebuilds = engine.advance(
-            k, self._p, self._pl, self._act, self._bonds, self._c, self._wall_arrays, a, b, self._table, self.gravity,
-            ROLLING_MODELS[self.rolling_model], self.dt, t0, step0, self.skin, self._max_cells(),
-            self._limits, self._need_forces, ovl, disp2, fsum, scratch)
         self._pl = pl
         self._slots = (a, b)
         self._ovl = ovl  # a work buffer: valid until the next call
