@@ -275,6 +275,10 @@ def _doe_points_text(cfg: StudyConfig) -> str:
     return " + ".join(f"{f.doe_n} `{f.preset}`" for f in cfg.fidelities) + " points (nested)"
 
 
+# the stages of a study's runs, in the order they happen (runs.csv `stage`)
+_STAGE_NAMES = {"doe": "design", "infill": "infill", "confirm": "confirmation"}
+
+
 def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[str]:
     """The fidelity levels: runs, stated and measured cost, how the model relates them."""
     if not cfg.fidelities:
@@ -285,8 +289,8 @@ def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[st
              f"predicts at `{cfg.dem.preset}`, where every confirmation runs. Correlation: of each "
              f"level's predicted `{cfg.optimise.objective}` with `{cfg.dem.preset}`'s over the design "
              "space (1: the same trends up to scale and offset).", "",
-             "| preset | runs | stated cost per run [core-s] | stated cost [core-s] | measured CPU time per run [core-s] | measured wall time per run [s] | correlation |",
-             "|---|---|---|---|---|---|---|"]
+             "| preset | runs | runs by stage | stated cost per run [core-s] | stated cost [core-s] | measured CPU time per run [core-s] | measured wall time per run [s] | correlation |",
+             "|---|---|---|---|---|---|---|---|"]
     total = 0.0
     for f in cfg.fidelities:
         sub = runs[runs["preset"] == f.preset] if len(runs) and "preset" in runs else runs.iloc[0:0]
@@ -294,7 +298,9 @@ def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[st
                      for col in ("wall_time_s", "cpu_time_s"))
         c = corr.get(f.preset)
         total += len(sub) * f.cost
-        lines.append(f"| `{f.preset}` | {len(sub)} | {f.cost:g} | {len(sub) * f.cost:g} | {cpu:.3g} | {wall:.3g} | "
+        stages = (sub["stage"].value_counts() if len(sub) and "stage" in sub else {})
+        by_stage = ", ".join(f"{_STAGE_NAMES.get(k, k)} {int(stages[k])}" for k in _STAGE_NAMES if k in stages) or "—"
+        lines.append(f"| `{f.preset}` | {len(sub)} | {by_stage} | {f.cost:g} | {len(sub) * f.cost:g} | {cpu:.3g} | {wall:.3g} | "
                      f"{'—' if c is None else f'{c:.2f}'} |")
     budget = (f" of the {cfg.optimise.budget_core_s:g} budgeted" if cfg.optimise.budget_core_s else "")
     lines += ["", f"Stated cost of all runs: {total:g} core-seconds{budget}."]

@@ -72,6 +72,12 @@ def test_the_report_and_manifest_state_the_levels_their_cost_and_correlation(stu
     corr = float(row.rstrip(" |").rsplit("|", 1)[1])
     assert 0.5 < corr <= 1.0, row  # the two levels share most of their trend
     runs = pd.read_csv(study / "runs.csv")
+    for level in ("low", "high"):  # each level's runs by stage, as runs.csv has them
+        line = next(line for line in report.splitlines() if line.startswith(f"| `{level}` |"))
+        n = runs[runs["preset"] == level]["stage"].value_counts()
+        want = ", ".join(f"{name} {n[k]}" for k, name in [("doe", "design"), ("infill", "infill"),
+                                                         ("confirm", "confirmation")] if k in n)
+        assert line.split("|")[3].strip() == want, (line, want)
     stated = float((runs["preset"] == "low").sum() * 1.0 + (runs["preset"] == "high").sum() * 10.0)
     assert f"Stated cost of all runs: {stated:g} core-seconds of the 300 budgeted." in report
     manifest = json.loads((study / "manifest.json").read_text())
