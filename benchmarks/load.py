@@ -37,6 +37,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from host import describe as describe_host
 
 SHORT_SPIN = "1000"
 CODES = ("drumopt", "drumopt-short-spin", "liggghts")
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{code:18s} {cells}")
     if a.json:
         meta = {"threads": a.threads, "cores": os.cpu_count(), "nsettle": a.nsettle, "nsteps": a.nsteps,
-                "repeats": a.repeats, "date": time.strftime("%Y-%m-%d %H:%M")}
+                "repeats": a.repeats, "date": time.strftime("%Y-%m-%d %H:%M"), "host": describe_host()}
         a.json.write_text(json.dumps({"meta": meta, "results": res}, indent=2))
     return 0
 

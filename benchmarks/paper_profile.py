@@ -28,6 +28,7 @@ import json
 import os
 import time
 from pathlib import Path
+from host import describe as describe_host
 
 
 def main() -> None:
@@ -133,7 +134,8 @@ def main() -> None:
            "rebuilds": reb0, "rebuilds_per_step_run": rebuilds_per_step_run,
            "rebuilds_per_step_end": rebuilds_per_step_end, "final_state_per_step": per_step,
            "n_particles": int(p.pos.shape[0]), "n_free_at_end": int(act.active.shape[0]),
-           "n_pairs_at_end": int(pl.cols.shape[0]), "loading_rate": summary["loading_rate"]}
+           "n_pairs_at_end": int(pl.cols.shape[0]), "loading_rate": summary["loading_rate"],
+           "host": describe_host()}
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(out, indent=1))
     print(json.dumps(out, indent=1))

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from host import describe as describe_host
 
 CHILD = r"""
 import json, sys, time
@@ -58,7 +59,7 @@ def main() -> None:
                 for r in rows}) == 1
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps({"config": cfg, "runs": rows, "identical_summaries": same,
-                                 "host": os.uname().nodename, "cpus": os.cpu_count()}, indent=1))
+                                 "host": describe_host()}, indent=1))
     print(f"identical summaries across runs: {same}; wrote {a.out}")
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from host import describe as describe_host  # noqa: E402
 
 CASE = HERE / "settle"
 
@@ -143,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     warm.run(steps=2)
     for n in a.threads:
         ours, peer = run_pair(n, a.nsettle, a.nsteps, a.repeats, not a.no_liggghts)
-        row = {"cores": n, "drumopt": ours, "liggghts": peer}
+        row = {"cores": n, "drumopt": ours, "liggghts": peer, "host": describe_host()}
         if peer:
             row["ratio"] = ours["particle_steps_per_s"] / peer["particle_steps_per_s"]
         results.append(row)

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from host import describe as describe_host
 
 CHILD = r"""
 import json, sys, time
@@ -77,7 +78,7 @@ def main() -> None:
                       "steps_per_s": rs[0]["steps"] / median[f],
                       "rebuilds": rs[0]["rebuilds"], "pairs_at_end": rs[0]["pairs_at_end"]}
              for f, rs in by.items()}
-    result = {"config": cfg, "threads": a.threads, "repeats": a.repeats, "cpus": os.cpu_count(),
+    result = {"config": cfg, "threads": a.threads, "repeats": a.repeats, "host": describe_host(),
               "identical_summaries": all(r["summary"] == ref for r in runs), "factors": table, "runs": runs,
               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
     a.out.parent.mkdir(parents=True, exist_ok=True)
