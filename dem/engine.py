@@ -484,22 +484,27 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
     status = STATUS_OK
     clumps = c.mass.shape[0] > 0
     active = act.active
+    # the kernels' flags as run-time booleans: numba types a literal True or False by its value,
+    # so each literal compiled a specialisation of its own (particle_forces twice, pair_forces
+    # twice, clump_update three times: ~70 s of a cold start's ~165 s, benchmarks/compile_time.py)
+    yes = nsteps >= 0
+    no = not yes
     if need_forces:
         # forces at the current state without advancing it: a zero step leaves the incremental
         # springs (tangential, rolling, bonds) where they are
-        pair_forces(p, pl, active, bonds, c.pos, table, rolling_model, 0.0, fsum, True)
-        particle_forces(p, pl, active, w, wa, wb, c.pos, table, gravity, rolling_model, 0.0, t, False, False, ovl, disp2,
+        pair_forces(p, pl, active, bonds, c.pos, table, rolling_model, 0.0, fsum, yes)
+        particle_forces(p, pl, active, w, wa, wb, c.pos, table, gravity, rolling_model, 0.0, t, no, no, ovl, disp2,
                         fsum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
-            clump_update(c, p, gravity, dt, True, False, False, disp2)
+            clump_update(c, p, gravity, dt, yes, no, no, disp2)
     half_skin2 = 0.25 * skin * skin
     done = 0
     rebuilds = 0
     if nsteps > 0:
         dmax = kick_drift(p, active, dt, disp2)
         if clumps:
-            clump_update(c, p, gravity, dt, False, False, True, disp2)
+            clump_update(c, p, gravity, dt, no, no, yes, disp2)
             dmax = _max_at(disp2, active)
     for s in range(nsteps):
         t = t0 + (s + 1) * dt
@@ -511,11 +516,11 @@ def advance(nsteps, p, pl, act, bonds, c, w, wa, wb, table, gravity, rolling_mod
             rebuilds += 1
         more = s + 1 < nsteps
         pair_forces(p, pl, active, bonds, c.pos, table, rolling_model, dt, fsum, not more)
-        dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, c.pos, table, gravity, rolling_model, dt, t, True, more,
+        dmax, mo, nbad = particle_forces(p, pl, active, w, wa, wb, c.pos, table, gravity, rolling_model, dt, t, yes, more,
                                          ovl, disp2, fsum, limits, scratch)
         wa, wb = wb, wa
         if clumps:
-            clump_update(c, p, gravity, dt, True, True, more, disp2)
+            clump_update(c, p, gravity, dt, yes, yes, more, disp2)
             if more:
                 dmax = _max_at(disp2, active)
         done = s + 1
