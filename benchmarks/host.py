@@ -14,6 +14,10 @@ import json
 import os
 import platform
 
+import llvmlite
+import llvmlite.binding as llvm
+import numba
+
 
 def _cpuinfo() -> dict[str, str]:
     """The first processor's fields of /proc/cpuinfo ({} where there is none)."""
@@ -36,21 +40,13 @@ def describe() -> dict:
     numba and llvmlite versions."""
     info = _cpuinfo()
     flags = sorted(info.get("flags", "").split())
-    try:
-        import llvmlite
-        import llvmlite.binding as llvm
-        import numba
-
-        llvm_cpu, versions = llvm.get_host_cpu_name(), {"numba": numba.__version__,
-                                                         "llvmlite": llvmlite.__version__}
-    except ImportError:  # pragma: no cover - the project depends on numba
-        llvm_cpu, versions = None, {}
     cpu = {"model_name": info.get("model name", platform.processor()),
            "family_model_stepping": "/".join(info.get(k, "?") for k in ("cpu family", "model", "stepping")),
-           "llvm_host_cpu": llvm_cpu,
+           "llvm_host_cpu": llvm.get_host_cpu_name(),
            "flags_sha256_12": hashlib.sha256(" ".join(flags).encode()).hexdigest()[:12] if flags else None,
            "avx2": "avx2" in flags, "avx512f": "avx512f" in flags}
-    return {"cpu": cpu, "cores": os.cpu_count(), "node": platform.node(), **versions}
+    return {"cpu": cpu, "cores": os.cpu_count(), "node": platform.node(), "numba": numba.__version__,
+            "llvmlite": llvmlite.__version__}
 
 
 if __name__ == "__main__":

@@ -142,9 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     # compile once outside the timings
     warm = build_simulation()
     warm.run(steps=2)
+    host = describe_host()
     for n in a.threads:
         ours, peer = run_pair(n, a.nsettle, a.nsteps, a.repeats, not a.no_liggghts)
-        row = {"cores": n, "drumopt": ours, "liggghts": peer, "host": describe_host()}
+        row = {"cores": n, "drumopt": ours, "liggghts": peer, "host": host}
         if peer:
             row["ratio"] = ours["particle_steps_per_s"] / peer["particle_steps_per_s"]
         results.append(row)

@@ -299,7 +299,7 @@ def _fidelity_lines(cfg: StudyConfig, runs: pd.DataFrame, model: Any) -> list[st
         c = corr.get(f.preset)
         total += len(sub) * f.cost
         stages = (sub["stage"].value_counts() if len(sub) and "stage" in sub else {})
-        by_stage = ", ".join(f"{_STAGE_NAMES.get(k, k)} {int(stages[k])}" for k in _STAGE_NAMES if k in stages) or "—"
+        by_stage = ", ".join(f"{name} {int(stages[k])}" for k, name in _STAGE_NAMES.items() if k in stages) or "—"
         lines.append(f"| `{f.preset}` | {len(sub)} | {by_stage} | {f.cost:g} | {len(sub) * f.cost:g} | {cpu:.3g} | {wall:.3g} | "
                      f"{'—' if c is None else f'{c:.2f}'} |")
     budget = (f" of the {cfg.optimise.budget_core_s:g} budgeted" if cfg.optimise.budget_core_s else "")
